@@ -12,11 +12,15 @@
 //! - [`grasp`]: grasp frames and the grasp distance.
 //! - [`gripper`]: the parametric gripper.
 //! - [`params`]: request parameters and per-profile settings.
+//! - [`object`]: the mesh indexed for ray casts and collision (parry3d BVH).
+//! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
 #![warn(missing_docs)]
 
 pub mod grasp;
 pub mod gripper;
 pub mod math;
 pub mod mesh;
+pub mod object;
 pub mod params;
 pub mod seed;
+pub mod shapes;
