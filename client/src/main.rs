@@ -1,1 +1,49 @@
-fn main() {}
+//! `dnaas`: the command-line client of dnaas-rs.
+//!
+//! Exit codes: 0 ok; 1 the job failed or the input was refused; 2 usage or connection
+//! error. Results go to stdout (or `--out`); progress, logs and errors go to stderr.
+
+mod cli;
+mod cluster;
+mod examples;
+mod exit;
+mod plan_local;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use crate::cli::{Cli, Command};
+use crate::exit::Failure;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .init();
+    let result = match cli.command {
+        Command::Plan(args) => plan_local::run_plan(&args),
+        Command::Hash(args) => plan_local::run_hash(&args),
+        Command::Submit(args) => cluster::run_submit(&args),
+        Command::Status(args) => cluster::run_status(&args, false),
+        Command::Cancel(args) => cluster::run_status(&args, true),
+        Command::Grasps(args) => cluster::run_grasps(&args),
+        Command::List(args) => cluster::run_list(&args),
+        Command::Workers(args) => cluster::run_workers(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Refused(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Usage(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -5,10 +5,12 @@
 //! rotates the frame about the axis: `x(θ) = cos θ x0 + sin θ z0`, where
 //! `x0 = normalise(a_y, -a_x, 0)` (or `+x` when `a ∥ z`) and `z0 = x0 × a`.
 
+use serde::{Deserialize, Serialize};
+
 use crate::math::{Mat3, Mat4, Point3, Vec3, dexnet_perpendicular};
 
 /// An antipodal grasp on the mesh, in the mesh frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Grasp {
     /// Midpoint of the two contacts.
     pub center: Point3,

@@ -24,3 +24,4 @@ pub mod object;
 pub mod params;
 pub mod seed;
 pub mod shapes;
+pub mod sample;

@@ -1,3 +1,24 @@
-//! Wire contract of the dnaas cluster: key expressions, ids, messages and their codec.
+//! Wire contract of the dnaas cluster: typed key expressions, validated ids, message types
+//! and their versioned codec. Nobody outside this crate formats a key string.
 //!
-//! Thin until the cluster issue lands; see ARCHITECTURE.md.
+//! Layout:
+//! - [`ids`]: `JobId`, `WorkerId`, `TaskId`, `TaskStage`, `ParamsHash`; ids reject the
+//!   characters that would break a key expression (`/ * $ # ? @`).
+//! - [`keys`]: the [`keys::KeySpace`] (prefix, default `dnaas`) that formats and parses
+//!   every key.
+//! - [`msg`]: requests, replies, task specs and results, job events.
+//! - [`codec`]: bincode 2 behind a one-byte format version.
+//! - [`session`]: zenoh session configuration shared by every binary.
+//! - [`rpc`]: request/reply over `get` with the settings every caller needs.
+#![warn(missing_docs)]
+
+pub mod codec;
+pub mod ids;
+pub mod keys;
+pub mod msg;
+pub mod rpc;
+pub mod session;
+
+pub use codec::{CodecError, FORMAT_VERSION, decode, encode};
+pub use ids::{IdError, JobId, ParamsHash, TaskId, TaskStage, WorkerId};
+pub use keys::KeySpace;

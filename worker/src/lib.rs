@@ -1,3 +1,18 @@
 //! Stateless compute node of the dnaas cluster.
 //!
-//! Thin until the cluster issue lands; see ARCHITECTURE.md.
+//! A worker pulls leases from the coordinator (`queue/claim`, long-poll), fetches each
+//! task's mesh once by content hash and keeps an LRU of prepared meshes (BVH built), computes
+//! on its own rayon pool (never in a zenoh callback or on a tokio thread), renews its leases,
+//! and delivers each result with `queue/complete` until it is acknowledged. It holds no
+//! state that matters: killing it at any instant loses no work.
+//!
+//! Layout:
+//! - [`compute`]: the pure function from task spec to task output.
+//! - `mesh_cache`: fetch-once LRU of prepared meshes.
+//! - [`run`]: the claim / compute / renew / complete loops.
+
+pub mod compute;
+mod mesh_cache;
+pub mod run;
+
+pub use run::{Faults, WorkerConfig, run};

@@ -1,0 +1,136 @@
+//! `dnaas-bench`: the timing experiment of the DNaaS paper (Fig. 6-7), on this machine.
+//!
+//! The endstop holder (284 faces), bar clamp and spray bottle from `../shared/meshes`, each
+//! 4-way subdivided up to four times (284 → 72,704 faces), planned with the `dnaas` profile;
+//! per-stage wall times (prepare, sample, collide, robust), median of `--repeat` runs, as a
+//! Markdown table on stdout and CSV in `--csv`. Also the 20k-face icosphere (the paper's
+//! sphere anomaly) in both profiles. Meshes absent from `../shared` are skipped with a note.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use planner::mesh::{LoadOptions, LoadedMesh, load, from_triangles};
+use planner::params::{PlanParams, Profile};
+use planner::pipeline::PreparedMesh;
+use planner::pipeline::local::{Chunking, StageDone, plan};
+use planner::shapes::{icosphere, subdivide};
+
+/// Per-stage timing benchmark of the planner.
+#[derive(Debug, Parser)]
+struct Args {
+    /// Folder holding the dnaas_*.obj meshes.
+    #[arg(long, default_value = "../shared/meshes")]
+    meshes: PathBuf,
+    /// Runs per configuration (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Largest subdivision level (each level multiplies the faces by 4).
+    #[arg(long, default_value_t = 4)]
+    max_level: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write the rows as CSV here too.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Profile to run the subdivided meshes with.
+    #[arg(long, default_value = "dnaas")]
+    profile: String,
+}
+
+struct Row {
+    object: String,
+    profile: &'static str,
+    faces: usize,
+    grasps: usize,
+    poses: usize,
+    stages: [f64; 5],
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn time_plan(prepared: &PreparedMesh, params: &PlanParams, repeat: usize) -> Result<(usize, usize, [f64; 5])> {
+    let mut runs: Vec<[f64; 5]> = Vec::new();
+    let mut counts = (0, 0);
+    for _ in 0..repeat.max(1) {
+        let start = Instant::now();
+        let mut marks = Vec::new();
+        let set = plan(prepared, params, Chunking::default(), |_s: StageDone| marks.push(Instant::now()))?;
+        let end = Instant::now();
+        let mut prev = start;
+        let mut t = [0.0; 5];
+        for (i, m) in marks.iter().enumerate() {
+            t[i] = (*m - prev).as_secs_f64() * 1e3;
+            prev = *m;
+        }
+        t[4] = (end - start).as_secs_f64() * 1e3;
+        runs.push(t);
+        counts = (set.grasps.len(), set.stable_poses.len());
+    }
+    let mut out = [0.0; 5];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = median(runs.iter().map(|r| r[i]).collect());
+    }
+    Ok((counts.0, counts.1, out))
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
+    let profile = match args.profile.as_str() {
+        "dnaas" => Profile::Dnaas,
+        "default" => Profile::Default,
+        other => anyhow::bail!("unknown profile {other:?}: expected dnaas or default"),
+    };
+    let pname = if profile == Profile::Dnaas { "dnaas" } else { "default" };
+    let mut rows = Vec::new();
+    for (name, width) in [("endstop_holder", 0.05), ("bar_clamp", 0.06), ("spray", 0.05)] {
+        let path = args.meshes.join(format!("dnaas_{name}.obj"));
+        let Ok(bytes) = std::fs::read(&path) else {
+            eprintln!("SKIP: {} absent", path.display());
+            continue;
+        };
+        let base = load(&bytes, &LoadOptions::default()).with_context(|| format!("{name}"))?;
+        let mut mesh = base.mesh.clone();
+        for level in 0..=args.max_level {
+            if level > 0 {
+                mesh = subdivide(&mesh);
+            }
+            let loaded: LoadedMesh = from_triangles(mesh.vertices.clone(), mesh.faces.clone(), &LoadOptions::default())?;
+            let prepared = PreparedMesh::new(loaded)?;
+            let mut params = PlanParams { profile, ..PlanParams::default() };
+            params.gripper.width = width;
+            let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
+            eprintln!("{name} {} faces: {:.0} ms", prepared.mesh.faces.len(), t[4]);
+            rows.push(Row { object: name.into(), profile: pname, faces: prepared.mesh.faces.len(), grasps: g, poses: p, stages: t });
+        }
+    }
+    for profile in [Profile::Dnaas, Profile::Default] {
+        let s = icosphere(0.05, 5);
+        let prepared = PreparedMesh::new(from_triangles(s.vertices, s.faces, &LoadOptions::default())?)?;
+        let params = PlanParams { profile, ..PlanParams::default() };
+        let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
+        let pn = if profile == Profile::Dnaas { "dnaas" } else { "default" };
+        rows.push(Row { object: "icosphere".into(), profile: pn, faces: prepared.mesh.faces.len(), grasps: g, poses: p, stages: t });
+    }
+    println!("| object | profile | faces | grasps | poses | prepare ms | sample ms | collide ms | robust ms | total ms |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in &rows {
+        let s = r.stages;
+        println!("| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |", r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]);
+    }
+    if let Some(csv) = &args.csv {
+        let mut text = String::from("object,profile,faces,grasps,poses,prepare_ms,sample_ms,collide_ms,robust_ms,total_ms\n");
+        for r in &rows {
+            let s = r.stages;
+            text += &format!("{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}\n", r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]);
+        }
+        std::fs::write(csv, text).with_context(|| format!("cannot write {}", csv.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,269 @@
+//! Command-line definition (clap derive); doc comments are the `--help` text.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use planner::gripper::GripperParams;
+use planner::mesh::Units;
+use planner::params::{Metric, PlanParams, Profile};
+
+/// Robust parallel-jaw grasp planning on triangle meshes.
+#[derive(Debug, Parser)]
+#[command(name = "dnaas", version, about)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum Command {
+    /// Plan grasps for a mesh (OBJ or STL). `--local` plans in this process.
+    Plan(PlanArgs),
+    /// Submit a mesh to a cluster (progress on stderr with `--wait`).
+    Submit(SubmitArgs),
+    /// Show a job's state and progress.
+    Status(JobArgs),
+    /// Cancel a job.
+    Cancel(JobArgs),
+    /// Fetch a grasp set: of a job, or cached for a mesh hash.
+    Grasps(GraspsArgs),
+    /// List recent jobs.
+    List(ClusterArgs),
+    /// List the workers the coordinator knows.
+    Workers(ClusterArgs),
+    /// Print the canonical mesh hash (the cache key of the cluster).
+    Hash(HashArgs),
+}
+
+/// How to reach the cluster.
+#[derive(Debug, Args)]
+pub(crate) struct ClusterArgs {
+    /// Coordinator or router endpoint (repeatable).
+    #[arg(long, value_name = "ENDPOINT", default_value = protocol::session::DEFAULT_ENDPOINT)]
+    pub(crate) connect: Vec<String>,
+    /// A zenoh JSON5 config file; the flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) zenoh_config: Option<PathBuf>,
+    /// Key prefix of the cluster.
+    #[arg(long, default_value = "dnaas")]
+    pub(crate) prefix: String,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct SubmitArgs {
+    /// Mesh file (.obj, .stl), or `example:NAME`.
+    pub(crate) mesh: PathBuf,
+    /// Wait for the grasp set and write it (else print the job id).
+    #[arg(long)]
+    pub(crate) wait: bool,
+    /// Write the grasp set here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) out: Option<PathBuf>,
+    /// Write compact JSON (default: pretty-printed).
+    #[arg(long)]
+    pub(crate) compact: bool,
+    #[command(flatten)]
+    pub(crate) params: ParamArgs,
+    #[command(flatten)]
+    pub(crate) cluster: ClusterArgs,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct JobArgs {
+    /// Job id.
+    pub(crate) job: String,
+    #[command(flatten)]
+    pub(crate) cluster: ClusterArgs,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct GraspsArgs {
+    /// Job id.
+    #[arg(long, conflicts_with = "mesh_hash")]
+    pub(crate) job: Option<String>,
+    /// Mesh hash (as printed by `dnaas hash`).
+    #[arg(long)]
+    pub(crate) mesh_hash: Option<String>,
+    /// Params hash (default: the only set cached for the mesh, else the list).
+    #[arg(long, requires = "mesh_hash")]
+    pub(crate) params_hash: Option<String>,
+    /// Write the grasp set here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) out: Option<PathBuf>,
+    /// Write compact JSON.
+    #[arg(long)]
+    pub(crate) compact: bool,
+    #[command(flatten)]
+    pub(crate) cluster: ClusterArgs,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct PlanArgs {
+    /// Mesh file (.obj, .stl binary or ASCII), or `example:box|cylinder|sphere|tetrahedron`.
+    pub(crate) mesh: PathBuf,
+    /// Plan in this process, without a cluster.
+    #[arg(long)]
+    pub(crate) local: bool,
+    /// Write the grasp set here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) out: Option<PathBuf>,
+    /// Write compact JSON (default: pretty-printed).
+    #[arg(long)]
+    pub(crate) compact: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub(crate) threads: Option<usize>,
+    #[command(flatten)]
+    pub(crate) params: ParamArgs,
+}
+
+#[derive(Debug, Args)]
+pub(crate) struct HashArgs {
+    /// Mesh file (.obj, .stl), or `example:NAME`.
+    pub(crate) mesh: PathBuf,
+    /// Units of the file's coordinates (the hash is of the mesh in metres).
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub(crate) units: UnitsArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub(crate) enum ProfileArg {
+    /// Reproduce the DNaaS service.
+    Dnaas,
+    /// dnaas-rs defaults (merged facets, true COM, swept collision, penetration check).
+    Default,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub(crate) enum UnitsArg {
+    M,
+    Cm,
+    Mm,
+}
+
+impl From<UnitsArg> for Units {
+    fn from(u: UnitsArg) -> Units {
+        match u {
+            UnitsArg::M => Units::M,
+            UnitsArg::Cm => Units::Cm,
+            UnitsArg::Mm => Units::Mm,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub(crate) enum MetricArg {
+    /// Probability of force closure.
+    ForceClosure,
+    /// Expected Ferrari-Canny L1 epsilon (soft fingers).
+    Epsilon,
+}
+
+/// Planning parameters (metres, radians).
+#[derive(Debug, Args)]
+pub(crate) struct ParamArgs {
+    /// Algorithm profile.
+    #[arg(long, value_enum, default_value_t = ProfileArg::Default)]
+    pub(crate) profile: ProfileArg,
+    /// Seed of every random draw.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u64,
+    /// Units of the mesh file's coordinates.
+    #[arg(long, value_enum, default_value_t = UnitsArg::M)]
+    pub(crate) units: UnitsArg,
+    /// Maximum gripper opening, m.
+    #[arg(long, value_name = "M")]
+    pub(crate) gripper_width: Option<f64>,
+    /// Finger length, m.
+    #[arg(long, value_name = "M")]
+    pub(crate) finger_length: Option<f64>,
+    /// Fingertip thickness along the closing axis, m.
+    #[arg(long, value_name = "M")]
+    pub(crate) fingertip_thickness: Option<f64>,
+    /// Fingertip width across the closing axis, m.
+    #[arg(long, value_name = "M")]
+    pub(crate) fingertip_width: Option<f64>,
+    /// How far the fingertips reach past the grasp axis, m.
+    #[arg(long, value_name = "M")]
+    pub(crate) gripper_offset: Option<f64>,
+    /// Coulomb friction coefficient.
+    #[arg(long)]
+    pub(crate) friction: Option<f64>,
+    /// Quality metric.
+    #[arg(long, value_enum)]
+    pub(crate) metric: Option<MetricArg>,
+    /// Target number of grasps.
+    #[arg(long, value_name = "N")]
+    pub(crate) grasps: Option<usize>,
+    /// Monte-Carlo sample cap per grasp.
+    #[arg(long, value_name = "N")]
+    pub(crate) samples: Option<usize>,
+    /// Centre of mass override, m, in the mesh frame after unit scaling.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_com)]
+    pub(crate) com: Option<[f64; 3]>,
+}
+
+fn parse_com(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected X,Y,Z (three comma-separated numbers), got {s:?}"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f64>().map_err(|e| format!("{p:?} is not a number: {e}"))?;
+        if !o.is_finite() {
+            return Err(format!("{p:?} is not finite"));
+        }
+    }
+    Ok(out)
+}
+
+impl ParamArgs {
+    /// The effective parameters (defaults for every flag not given).
+    pub(crate) fn to_params(&self) -> PlanParams {
+        let d = PlanParams::default();
+        let g = GripperParams::default();
+        PlanParams {
+            profile: match self.profile {
+                ProfileArg::Dnaas => Profile::Dnaas,
+                ProfileArg::Default => Profile::Default,
+            },
+            seed: self.seed,
+            units: self.units.into(),
+            gripper: GripperParams {
+                width: self.gripper_width.unwrap_or(g.width),
+                finger_length: self.finger_length.unwrap_or(g.finger_length),
+                fingertip_thickness: self.fingertip_thickness.unwrap_or(g.fingertip_thickness),
+                fingertip_width: self.fingertip_width.unwrap_or(g.fingertip_width),
+                offset: self.gripper_offset.unwrap_or(g.offset),
+            },
+            friction: self.friction.unwrap_or(d.friction),
+            metric: match self.metric {
+                Some(MetricArg::ForceClosure) => Metric::ForceClosure,
+                Some(MetricArg::Epsilon) | None => Metric::Epsilon,
+            },
+            grasps: self.grasps.unwrap_or(d.grasps),
+            samples: self.samples.unwrap_or(d.samples),
+            com: self.com,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn verify_cli() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn com_parser_names_the_problem() {
+        assert_eq!(parse_com("1, 2,3"), Ok([1.0, 2.0, 3.0]));
+        assert!(parse_com("1,2").unwrap_err().contains("X,Y,Z"));
+        assert!(parse_com("1,x,3").unwrap_err().contains("\"x\""));
+        assert!(parse_com("1,inf,3").unwrap_err().contains("finite"));
+    }
+}

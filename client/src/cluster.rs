@@ -1,0 +1,275 @@
+//! The cluster commands: `submit [--wait]`, `status`, `cancel`, `grasps`, `list`, `workers`.
+//! Each opens a client-mode zenoh session to `--connect` and talks to the coordinator with
+//! the protocol crate's request/reply helper.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, anyhow};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use planner::mesh::MeshHash;
+use planner::output::GraspSet;
+use protocol::msg::{
+    GraspsReply, JobEvent, JobList, JobState, JobStatus, MeshSource, StageProgress, StatusReply,
+    SubmitReply, SubmitRequest, Submission, WorkerList,
+};
+use protocol::session::{Mode, zenoh_config};
+use protocol::{JobId, KeySpace, ParamsHash, decode, rpc};
+use zenoh::Session;
+
+use crate::cli::{ClusterArgs, GraspsArgs, JobArgs, SubmitArgs};
+use crate::exit::{CmdResult, Failure};
+use crate::plan_local::{format_of, read_mesh_file, write_set};
+
+const RPC_TIMEOUT: Duration = Duration::from_secs(30);
+
+fn usage(e: impl Into<anyhow::Error>) -> Failure {
+    Failure::Usage(e.into())
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
+    tokio::runtime::Builder::new_multi_thread().enable_all().build().context("cannot start the async runtime").map_err(Failure::Usage)
+}
+
+async fn open(c: &ClusterArgs) -> Result<(Session, KeySpace), Failure> {
+    let keys = KeySpace::new(&c.prefix).map_err(usage)?;
+    let cfg = zenoh_config(Mode::Client, &[], &c.connect, c.zenoh_config.as_deref(), false).map_err(usage)?;
+    let session = zenoh::open(cfg)
+        .await
+        .map_err(|e| Failure::Usage(anyhow!("cannot connect to {}: {e}", c.connect.join(", "))))?;
+    Ok((session, keys))
+}
+
+fn rpc_err(e: rpc::RpcError) -> Failure {
+    Failure::Usage(anyhow!(e))
+}
+
+fn print_json(v: &impl serde::Serialize) -> CmdResult {
+    let s = serde_json::to_string_pretty(v).context("cannot encode").map_err(Failure::Usage)?;
+    println!("{s}");
+    Ok(())
+}
+
+pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
+    let params = args.params.to_params();
+    params.validate().map_err(|e| Failure::Refused(e.into()))?;
+    let data = read_mesh_file(&args.mesh, &planner::mesh::Limits::default())?;
+    let obj = format_of(&args.mesh).is_some();
+    runtime()?.block_on(async {
+        let (session, keys) = open(&args.cluster).await?;
+        let sub = Submission::Plan(SubmitRequest { mesh: MeshSource::Bytes { data, obj }, params });
+        let reply: SubmitReply = rpc::call(&session, &keys.jobs_submit(), &sub, RPC_TIMEOUT).await.map_err(rpc_err)?;
+        let r = match reply {
+            SubmitReply::Refused(r) => {
+                let hint = r.retry_after_ms.map(|ms| format!(" (retry after {ms} ms)")).unwrap_or_default();
+                let msg = anyhow!("refused ({}): {}{hint}", r.code.code(), r.message);
+                return Err(if r.code == protocol::msg::Refusal::QueueFull { Failure::Refused(msg) } else { Failure::Refused(msg) });
+            }
+            SubmitReply::Cached { job, set } => {
+                eprintln!("cached: grasp set of job {job}");
+                write_set(&set, args.out.as_deref(), args.compact)
+            }
+            SubmitReply::Accepted { job, mesh_hash, params_hash, warnings } => {
+                for w in &warnings {
+                    eprintln!("warning: {w}");
+                }
+                if !args.wait {
+                    println!("{job}");
+                    return Ok(());
+                }
+                eprintln!("job {job} accepted (mesh {mesh_hash})");
+                wait_for(&session, &keys, &job, &mesh_hash, &params_hash, args.out.as_deref(), args.compact).await
+            }
+        };
+        let _ = tokio::time::timeout(Duration::from_secs(2), session.close()).await;
+        r
+    })
+}
+
+struct Bars {
+    multi: MultiProgress,
+    bars: BTreeMap<String, ProgressBar>,
+}
+
+impl Bars {
+    fn new() -> Bars {
+        Bars { multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()), bars: BTreeMap::new() }
+    }
+
+    fn update(&mut self, progress: &[StageProgress]) {
+        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ");
+        for p in progress {
+            let bar = self.bars.entry(p.stage.clone()).or_insert_with(|| {
+                let b = self.multi.add(ProgressBar::new(p.total as u64));
+                b.set_style(style.clone());
+                b.set_prefix(p.stage.clone());
+                b
+            });
+            bar.set_length(p.total as u64);
+            bar.set_position(p.done as u64);
+        }
+    }
+
+    fn finish(&self) {
+        for b in self.bars.values() {
+            b.finish();
+        }
+    }
+}
+
+async fn status(session: &Session, keys: &KeySpace, job: &JobId) -> Result<JobStatus, Failure> {
+    match rpc::call::<_, StatusReply>(session, &keys.job_status(job), &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+        StatusReply::Status(s) => Ok(s),
+        StatusReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+    }
+}
+
+async fn wait_for(
+    session: &Session,
+    keys: &KeySpace,
+    job: &JobId,
+    mesh: &MeshHash,
+    params: &ParamsHash,
+    out: Option<&Path>,
+    compact: bool,
+) -> CmdResult {
+    let sub = session.declare_subscriber(keys.job_events(job)).await.map_err(|e| usage(anyhow!("zenoh: {e}")))?;
+    let mut bars = Bars::new();
+    let started = Instant::now();
+    // Events are fire-and-forget: poll the status as well, so a lost event never hangs us.
+    let mut poll = tokio::time::interval(Duration::from_millis(500));
+    loop {
+        tokio::select! {
+            s = sub.recv_async() => {
+                let Ok(s) = s else { continue };
+                if let Ok(JobEvent::Progress(p)) = decode::<JobEvent>(&s.payload().to_bytes()) {
+                    bars.update(&p);
+                }
+            }
+            _ = poll.tick() => {
+                let st = match status(session, keys, job).await {
+                    Ok(s) => s,
+                    Err(Failure::Usage(e)) => {
+                        eprintln!("warning: {e:#} (retrying)");
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                };
+                bars.update(&st.progress);
+                match st.state {
+                    JobState::Done => break,
+                    JobState::Failed => {
+                        bars.finish();
+                        return Err(Failure::Refused(anyhow!("job {job} failed: {}", st.error.unwrap_or_default())));
+                    }
+                    JobState::Cancelled => {
+                        bars.finish();
+                        return Err(Failure::Refused(anyhow!("job {job} was cancelled")));
+                    }
+                    JobState::Queued | JobState::Running => {}
+                }
+            }
+        }
+    }
+    bars.finish();
+    let set = fetch_set(session, keys, mesh, params).await?;
+    eprintln!("job {job} done in {:.1} s: {} grasps, {} stable poses", started.elapsed().as_secs_f64(), set.grasps.len(), set.stable_poses.len());
+    write_set(&set, out, compact)
+}
+
+async fn fetch_set(session: &Session, keys: &KeySpace, mesh: &MeshHash, params: &ParamsHash) -> Result<GraspSet, Failure> {
+    match rpc::call::<_, GraspsReply>(session, &keys.grasps(mesh, params), &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+        GraspsReply::Set(s) => Ok(*s),
+        GraspsReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+        GraspsReply::List(_) => Err(Failure::Usage(anyhow!("unexpected reply: a list"))),
+    }
+}
+
+pub(crate) fn run_status(args: &JobArgs, cancel: bool) -> CmdResult {
+    let job = JobId::new(args.job.clone()).map_err(usage)?;
+    runtime()?.block_on(async {
+        let (session, keys) = open(&args.cluster).await?;
+        let key = if cancel { keys.job_cancel(&job) } else { keys.job_status(&job) };
+        match rpc::call::<_, StatusReply>(&session, &key, &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+            StatusReply::Status(s) => print_json(&status_json(&s)),
+            StatusReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+        }
+    })
+}
+
+fn status_json(s: &JobStatus) -> serde_json::Value {
+    serde_json::json!({
+        "job_id": s.job.as_str(),
+        "state": s.state.name(),
+        "progress": s.progress.iter().map(|p| serde_json::json!({"stage": p.stage, "done": p.done, "total": p.total})).collect::<Vec<_>>(),
+        "error": s.error,
+        "mesh_hash": s.mesh_hash.to_string(),
+        "params_hash": s.params_hash.as_str(),
+        "created_ms": s.created_ms,
+    })
+}
+
+pub(crate) fn run_grasps(args: &GraspsArgs) -> CmdResult {
+    runtime()?.block_on(async {
+        let (session, keys) = open(&args.cluster).await?;
+        let (mesh, params) = if let Some(job) = &args.job {
+            let job = JobId::new(job.clone()).map_err(usage)?;
+            let st = status(&session, &keys, &job).await?;
+            if st.state != JobState::Done {
+                return Err(Failure::Refused(anyhow!("job {job} is {}, not done", st.state.name())));
+            }
+            (st.mesh_hash, Some(st.params_hash))
+        } else if let Some(h) = &args.mesh_hash {
+            let mesh: MeshHash = h.parse().map_err(|e| usage(anyhow!("--mesh-hash: {e}")))?;
+            let params = match &args.params_hash {
+                Some(p) => Some(ParamsHash::new(p.clone()).map_err(usage)?),
+                None => None,
+            };
+            (mesh, params)
+        } else {
+            return Err(usage(anyhow!("give --job JOB or --mesh-hash HASH")));
+        };
+        match params {
+            Some(p) => {
+                let set = fetch_set(&session, &keys, &mesh, &p).await?;
+                write_set(&set, args.out.as_deref(), args.compact)
+            }
+            None => match rpc::call::<_, GraspsReply>(&session, &keys.grasps_of_mesh(&mesh), &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+                GraspsReply::List(l) if l.is_empty() => Err(Failure::Refused(anyhow!("no grasp set is cached for mesh {mesh}"))),
+                GraspsReply::List(l) if l.len() == 1 => {
+                    let set = fetch_set(&session, &keys, &mesh, &l[0].params_hash).await?;
+                    write_set(&set, args.out.as_deref(), args.compact)
+                }
+                GraspsReply::List(l) => {
+                    let v: Vec<_> = l.iter().map(|e| serde_json::json!({"params_hash": e.params_hash.as_str(), "job_id": e.job.as_str(), "created": e.created_ms})).collect();
+                    eprintln!("{} grasp sets are cached for this mesh: pick one with --params-hash", l.len());
+                    print_json(&v)
+                }
+                GraspsReply::Set(s) => write_set(&s, args.out.as_deref(), args.compact),
+                GraspsReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+            },
+        }
+    })
+}
+
+pub(crate) fn run_list(c: &ClusterArgs) -> CmdResult {
+    runtime()?.block_on(async {
+        let (session, keys) = open(c).await?;
+        let l: JobList = rpc::call(&session, &keys.jobs_list(), &(), RPC_TIMEOUT).await.map_err(rpc_err)?;
+        print_json(&l.jobs.iter().map(status_json).collect::<Vec<_>>())
+    })
+}
+
+pub(crate) fn run_workers(c: &ClusterArgs) -> CmdResult {
+    runtime()?.block_on(async {
+        let (session, keys) = open(c).await?;
+        let l: WorkerList = rpc::call(&session, &keys.cluster_workers(), &(), RPC_TIMEOUT).await.map_err(rpc_err)?;
+        let v: Vec<_> = l
+            .workers
+            .iter()
+            .map(|w| serde_json::json!({"worker": w.worker.as_str(), "alive": w.alive, "slots": w.capacity, "busy": w.busy, "completed": w.completed}))
+            .collect();
+        print_json(&v)
+    })
+}

@@ -1,0 +1,146 @@
+//! `dnaas plan --local` and `dnaas hash`: read a mesh file, load it with the planner, plan in
+//! process on a rayon pool, write the grasp set.
+
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, anyhow};
+use planner::mesh::{Limits, LoadOptions, MeshFormat, load};
+use planner::pipeline::local::{Chunking, StageDone, plan};
+use planner::pipeline::PreparedMesh;
+
+use crate::cli::{HashArgs, PlanArgs};
+use crate::exit::{CmdResult, Failure};
+
+pub(crate) fn read_mesh_file(path: &Path, limits: &Limits) -> Result<Vec<u8>, Failure> {
+    if let Some(name) = path.to_str().and_then(|s| s.strip_prefix("example:")) {
+        return crate::examples::example(name).map(|m| m.to_obj().into_bytes()).ok_or_else(|| {
+            Failure::Usage(anyhow!(
+                "unknown example {name:?}: expected one of {}",
+                crate::examples::NAMES.join(", ")
+            ))
+        });
+    }
+    let meta = std::fs::metadata(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(Failure::Usage)?;
+    if meta.len() > limits.max_bytes as u64 {
+        return Err(Failure::Refused(anyhow!(
+            "{} is {} bytes, over the limit of {} bytes",
+            path.display(),
+            meta.len(),
+            limits.max_bytes
+        )));
+    }
+    std::fs::read(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(Failure::Usage)
+}
+
+pub(crate) fn format_of(path: &Path) -> Option<MeshFormat> {
+    if path.to_str().is_some_and(|s| s.starts_with("example:")) {
+        return Some(MeshFormat::Obj);
+    }
+    match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+        "obj" => Some(MeshFormat::Obj),
+        _ => None, // STL: binary or ASCII is detected from the bytes
+    }
+}
+
+fn write_output(json: &[u8], out: Option<&Path>) -> CmdResult {
+    match out {
+        Some(p) => std::fs::write(p, json)
+            .with_context(|| format!("cannot write {}", p.display()))
+            .map_err(Failure::Usage),
+        None => {
+            let mut stdout = std::io::stdout().lock();
+            stdout
+                .write_all(json)
+                .and_then(|()| stdout.write_all(b"\n"))
+                .context("cannot write to stdout")
+                .map_err(Failure::Usage)
+        }
+    }
+}
+
+/// Writes a grasp set as JSON to `out` or stdout.
+pub(crate) fn write_set(set: &planner::output::GraspSet, out: Option<&Path>, compact: bool) -> CmdResult {
+    let json = if compact { serde_json::to_vec(set) } else { serde_json::to_vec_pretty(set) }
+        .context("cannot encode the grasp set")
+        .map_err(Failure::Usage)?;
+    write_output(&json, out)
+}
+
+pub(crate) fn run_hash(args: &HashArgs) -> CmdResult {
+    let opts = LoadOptions { format: format_of(&args.mesh), units: args.units.into(), ..Default::default() };
+    let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
+    let loaded = load(&bytes, &opts)
+        .with_context(|| format!("{} was refused", args.mesh.display()))
+        .map_err(Failure::Refused)?;
+    println!("{}", loaded.mesh.hash());
+    Ok(())
+}
+
+pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
+    if !args.local {
+        return Err(Failure::Usage(anyhow!(
+            "`dnaas plan` plans in this process and needs --local; use `dnaas submit` for a cluster"
+        )));
+    }
+    let params = args.params.to_params();
+    params.validate().map_err(|e| Failure::Refused(e.into()))?;
+    let start = Instant::now();
+    let opts = LoadOptions { format: format_of(&args.mesh), units: params.units, ..Default::default() };
+    let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
+    let loaded = load(&bytes, &opts)
+        .with_context(|| format!("{} was refused", args.mesh.display()))
+        .map_err(Failure::Refused)?;
+    for w in &loaded.report.warnings {
+        tracing::warn!("{w}");
+    }
+    let prepared = PreparedMesh::new(loaded).map_err(|e| Failure::Refused(e.into()))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .thread_name(|i| format!("dnaas-plan-{i}"))
+        .build()
+        .context("cannot start the worker threads")
+        .map_err(Failure::Usage)?;
+    let mut marks = Vec::with_capacity(4);
+    let mut set = pool
+        .install(|| {
+            plan(&prepared, &params, Chunking::default(), |s: StageDone| {
+                marks.push((s, Instant::now()))
+            })
+        })
+        .map_err(|e| Failure::Refused(e.into()))?;
+    let end = Instant::now();
+    let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
+    let mut prev = start;
+    for (stage, t) in &marks {
+        let d = ms(prev, *t);
+        match stage {
+            StageDone::Prepare => set.timings_ms.prepare = d,
+            StageDone::Sample => set.timings_ms.sample = d,
+            StageDone::Collide => set.timings_ms.collide = d,
+            StageDone::Robust => set.timings_ms.robust = d,
+        }
+        prev = *t;
+    }
+    set.timings_ms.total = ms(start, end);
+    write_set(&set, args.out.as_deref(), args.compact)?;
+    let t = &set.timings_ms;
+    eprintln!(
+        "{} grasps, {} stable poses for mesh {} ({} faces) in {:.0} ms (prepare {:.0}, sample {:.0}, collide {:.0}, robust {:.0})",
+        set.grasps.len(),
+        set.stable_poses.len(),
+        &set.mesh.hash[..12],
+        set.mesh.faces,
+        t.total,
+        t.prepare,
+        t.sample,
+        t.collide,
+        t.robust
+    );
+    Ok(())
+}

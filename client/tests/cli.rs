@@ -1,0 +1,85 @@
+//! The `dnaas` binary as a user runs it: exit codes, error messages on stderr, JSON on
+//! stdout, determinism across thread counts.
+
+use std::process::{Command, Output};
+
+fn dnaas(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dnaas")).args(args).output().expect("run dnaas")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn without_timings(stdout: &[u8]) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(stdout).expect("JSON on stdout");
+    v.as_object_mut().unwrap().remove("timings_ms");
+    v
+}
+
+#[test]
+fn plan_local_writes_a_grasp_set_and_is_deterministic_across_thread_counts() {
+    let a = dnaas(&["plan", "example:box", "--local", "--grasps", "15", "--threads", "1", "--seed", "4"]);
+    assert_eq!(a.status.code(), Some(0), "{}", stderr(&a));
+    let b = dnaas(&["plan", "example:box", "--local", "--grasps", "15", "--threads", "2", "--seed", "4", "--compact"]);
+    assert_eq!(b.status.code(), Some(0), "{}", stderr(&b));
+    let (va, vb) = (without_timings(&a.stdout), without_timings(&b.stdout));
+    assert_eq!(va, vb);
+    assert_eq!(va["schema"], "dnaas.grasp_set/1");
+    assert!(!va["grasps"].as_array().unwrap().is_empty());
+    assert!(stderr(&a).contains("grasps"), "no summary on stderr");
+}
+
+#[test]
+fn out_file_and_profiles() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("g.json");
+    let o = dnaas(&["plan", "example:cylinder", "--local", "--profile", "dnaas", "--grasps", "10", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(o.stdout.is_empty(), "--out must keep stdout empty");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(v["params"]["profile"], "dnaas");
+}
+
+#[test]
+fn hash_prints_the_mesh_hash_alone_and_units_change_it() {
+    let o = dnaas(&["hash", "example:box"]);
+    assert_eq!(o.status.code(), Some(0));
+    let h = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(h.trim().len(), 64);
+    assert!(h.trim().bytes().all(|b| b.is_ascii_hexdigit()));
+    let mm = dnaas(&["hash", "example:box", "--units", "mm"]);
+    assert_ne!(String::from_utf8(mm.stdout).unwrap(), h);
+}
+
+#[test]
+fn refused_input_exits_1_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let nan = dir.path().join("nan.obj");
+    std::fs::write(&nan, "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let o = dnaas(&["plan", nan.to_str().unwrap(), "--local"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).to_lowercase().contains("nan"), "{}", stderr(&o));
+    let o = dnaas(&["plan", "example:box", "--local", "--gripper-width", "-1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("gripper-width"), "{}", stderr(&o));
+    let empty = dir.path().join("empty.obj");
+    std::fs::write(&empty, "").unwrap();
+    let o = dnaas(&["plan", empty.to_str().unwrap(), "--local"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!stderr(&o).contains("panicked"));
+}
+
+#[test]
+fn usage_and_connection_errors_exit_2() {
+    assert_eq!(dnaas(&["plan", "example:box"]).status.code(), Some(2), "plan without --local");
+    assert_eq!(dnaas(&["plan", "/no/such/file.obj", "--local"]).status.code(), Some(2));
+    assert_eq!(dnaas(&["plan", "example:nothing", "--local"]).status.code(), Some(2));
+    assert_eq!(dnaas(&["plan", "example:box", "--local", "--profile", "fast"]).status.code(), Some(2));
+    assert_eq!(dnaas(&["plan", "example:box", "--local", "--com", "1,2"]).status.code(), Some(2));
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let start = std::time::Instant::now();
+    let o = dnaas(&["list", "--connect", &format!("tcp/127.0.0.1:{port}")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(start.elapsed() < std::time::Duration::from_secs(15));
+}

@@ -1,0 +1,356 @@
+//! Engine tests without Zenoh or sled: a simulated worker computes real tasks with the
+//! planner, and faults are injected as events (expired leases, stale and duplicate
+//! results, failures, worker loss, restart).
+
+use planner::mesh::{LoadOptions, from_triangles};
+use planner::output::GraspSet;
+use planner::params::PlanParams;
+use planner::pipeline::PreparedMesh;
+use planner::pipeline::local::{Chunking, plan};
+use planner::shapes::cuboid;
+use protocol::msg::{CompleteReply, CompleteRequest, JobState, Lease, StatusReply, SubmitReply, TaskOutcome, TaskOutput};
+use protocol::{JobId, WorkerId};
+
+use super::*;
+
+fn mesh() -> PreparedMesh {
+    let m = cuboid(0.03, 0.045, 0.1);
+    PreparedMesh::new(from_triangles(m.vertices, m.faces, &LoadOptions::default()).unwrap()).unwrap()
+}
+
+fn params() -> PlanParams {
+    PlanParams { grasps: 12, seed: 3, ..PlanParams::default() }
+}
+
+fn record(id: &str, mesh: &PreparedMesh, params: &PlanParams) -> JobRecord {
+    JobRecord {
+        id: JobId::new(id).unwrap(),
+        kind: JobKind::Plan {
+            mesh: mesh.summary(),
+            params: params.clone(),
+            params_hash: ParamsHash::new(planner::pipeline::params_hash(params)).unwrap(),
+        },
+        state: JobState::Queued,
+        error: None,
+        created_ms: 0,
+    }
+}
+
+fn cfg() -> EngineConfig {
+    EngineConfig { chunking: Chunking { points_per_chunk: 1000, collide_per_chunk: 4, robust_per_chunk: 4 }, ..EngineConfig::default() }
+}
+
+struct Harness {
+    engine: Engine,
+    token: Token,
+    now: u64,
+    commands: Vec<Command>,
+}
+
+impl Harness {
+    fn new(epoch: u32) -> Harness {
+        Harness { engine: Engine::new(cfg(), epoch), token: 0, now: 1_000, commands: Vec::new() }
+    }
+
+    fn send(&mut self, make: impl FnOnce(Token) -> Event) -> Vec<Reply> {
+        self.token += 1;
+        let t = self.token;
+        self.engine.handle(self.now, make(t));
+        self.collect(t)
+    }
+
+    fn collect(&mut self, t: Token) -> Vec<Reply> {
+        let cmds = self.engine.take_commands();
+        let mut out = Vec::new();
+        for c in cmds {
+            match c {
+                Command::Reply { token, reply } if token == t => out.push(reply),
+                other => self.commands.push(other),
+            }
+        }
+        out
+    }
+
+    fn claim(&mut self, worker: &str, slots: u32) -> Vec<Lease> {
+        let w = WorkerId::new(worker).unwrap();
+        match self.send(|token| Event::Claim { token, worker: w, slots, capacity: slots, wait_until: 0 }).pop() {
+            Some(Reply::Claim(c)) => c.leases,
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    fn complete(&mut self, worker: &str, lease: &Lease, outcome: TaskOutcome) -> CompleteReply {
+        let req = CompleteRequest { worker: WorkerId::new(worker).unwrap(), task: lease.task.clone(), attempt: lease.attempt, outcome };
+        match self.send(|token| Event::Complete { token, req: Box::new(req) }).pop() {
+            Some(Reply::Complete(r)) => r,
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    fn finished_set(&self) -> Option<GraspSet> {
+        self.commands.iter().find_map(|c| match c {
+            Command::PersistGraspSet { set, .. } => Some((**set).clone()),
+            _ => None,
+        })
+    }
+
+    fn state(&mut self, job: &str) -> JobState {
+        let job = JobId::new(job).unwrap();
+        match self.send(|token| Event::Status { token, job }).pop() {
+            Some(Reply::Status(StatusReply::Status(s))) => s.state,
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+}
+
+fn compute(mesh: &PreparedMesh, lease: &Lease) -> TaskOutcome {
+    TaskOutcome::Done(worker::compute::compute(&lease.spec, Some(mesh)).unwrap())
+}
+
+fn drive(h: &mut Harness, mesh: &PreparedMesh, worker: &str) {
+    for _ in 0..10_000 {
+        let leases = h.claim(worker, 3);
+        if leases.is_empty() {
+            return;
+        }
+        for l in &leases {
+            assert_eq!(h.complete(worker, l, compute(mesh, l)), CompleteReply::Accepted);
+        }
+    }
+    panic!("job did not converge");
+}
+
+fn local(mesh: &PreparedMesh, params: &PlanParams) -> GraspSet {
+    plan(mesh, params, Chunking::default(), |_| {}).unwrap()
+}
+
+fn without_timings(mut s: GraspSet) -> GraspSet {
+    s.timings_ms = Default::default();
+    s
+}
+
+#[test]
+fn engine_result_equals_the_local_plan() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    let r = h.send(|token| Event::Submit { token, record: record("j1", &m, &p) });
+    assert!(matches!(r[0], Reply::Submit(SubmitReply::Accepted { .. })));
+    assert!(matches!(h.commands[0], Command::PersistJob(_)), "the job is persisted before the reply");
+    drive(&mut h, &m, "w1");
+    let set = h.finished_set().expect("no grasp set");
+    assert_eq!(without_timings(set), without_timings(local(&m, &p)));
+    assert_eq!(h.state("j1"), JobState::Done);
+    // The Done publication comes after the grasp set is persisted.
+    let persist = h.commands.iter().position(|c| matches!(c, Command::PersistGraspSet { .. })).unwrap();
+    let done = h.commands.iter().position(|c| matches!(c, Command::Publish { event: JobEvent::Done { .. }, .. })).unwrap();
+    assert!(persist < done);
+}
+
+#[test]
+fn stale_attempt_is_rejected_after_the_lease_expires() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j1", &m, &p) });
+    let first = h.claim("slow", 1).remove(0);
+    h.now += cfg().lease_ms + 1;
+    h.engine.tick(h.now);
+    h.now += cfg().backoff_base_ms + 1;
+    h.engine.tick(h.now);
+    let second = h.claim("fast", 1).remove(0);
+    assert_eq!(second.task, first.task);
+    assert_ne!(second.attempt, first.attempt);
+    assert_eq!(h.complete("fast", &second, compute(&m, &second)), CompleteReply::Accepted);
+    assert_eq!(h.complete("slow", &first, compute(&m, &first)), CompleteReply::Stale);
+    assert_eq!(h.complete("fast", &second, compute(&m, &second)), CompleteReply::Duplicate);
+}
+
+#[test]
+fn renewal_keeps_a_lease_alive_and_fails_for_others() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j1", &m, &params()) });
+    let l = h.claim("w", 1).remove(0);
+    for _ in 0..5 {
+        h.now += cfg().lease_ms / 2;
+        let req = RenewRequest { worker: WorkerId::new("w").unwrap(), leases: vec![(l.task.clone(), l.attempt), (l.task.clone(), l.attempt + 1)] };
+        match h.send(|token| Event::Renew { token, req }).pop() {
+            Some(Reply::Renew(r)) => assert_eq!(r.valid, vec![true, false]),
+            other => panic!("{other:?}"),
+        }
+        h.engine.tick(h.now);
+    }
+    assert_eq!(h.complete("w", &l, compute(&m, &l)), CompleteReply::Accepted);
+}
+
+#[test]
+fn a_deterministic_failure_fails_the_job_at_once_and_others_go_on() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("bad", &m, &p) });
+    h.send(|token| Event::Submit { token, record: record("good", &m, &p) });
+    let l = h.claim("w", 1).remove(0);
+    assert_eq!(l.task.job.as_str(), "bad");
+    let r = h.complete("w", &l, TaskOutcome::Failed { retryable: false, message: "the mesh is flat".into() });
+    assert_eq!(r, CompleteReply::Accepted);
+    assert_eq!(h.state("bad"), JobState::Failed);
+    assert!(h.commands.iter().any(|c| matches!(c, Command::Publish { event: JobEvent::Failed { reason }, .. } if reason.contains("flat"))));
+    drive(&mut h, &m, "w");
+    assert_eq!(h.state("good"), JobState::Done);
+}
+
+#[test]
+fn retries_are_bounded_with_exponential_backoff() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    let mut gaps = Vec::new();
+    for attempt in 1..=cfg().max_attempts {
+        let start = h.now;
+        let l = loop {
+            let mut ls = h.claim("w", 1);
+            if let Some(l) = ls.pop() {
+                break l;
+            }
+            h.now += 10;
+            h.engine.tick(h.now);
+        };
+        gaps.push(h.now - start);
+        h.complete("w", &l, TaskOutcome::Failed { retryable: true, message: format!("crash {attempt}") });
+    }
+    assert_eq!(h.state("j"), JobState::Failed);
+    assert!(gaps[2] > gaps[1] && gaps[3] > gaps[2], "no backoff growth: {gaps:?}");
+    assert!(h.commands.iter().any(|c| matches!(c, Command::Publish { event: JobEvent::Failed { reason }, .. } if reason.contains("5 times") && reason.contains("crash 5"))));
+}
+
+#[test]
+fn a_full_queue_refuses_with_a_retry_hint() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.engine.cfg.max_active_jobs = 2;
+    for id in ["a", "b"] {
+        h.send(|token| Event::Submit { token, record: record(id, &m, &params()) });
+    }
+    match h.send(|token| Event::Submit { token, record: record("c", &m, &params()) }).pop() {
+        Some(Reply::Submit(SubmitReply::Refused(r))) => {
+            assert_eq!(r.code, Refusal::QueueFull);
+            assert!(r.retry_after_ms.is_some());
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    let w = WorkerId::new("w").unwrap();
+    let wait_until = h.now + 500;
+    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until });
+    assert!(r.is_empty(), "a claim with no work must park");
+    let parked_token = h.token;
+    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    assert!(h.commands.iter().any(|c| matches!(c, Command::Reply { token, reply: Reply::Claim(cr) } if *token == parked_token && cr.leases.len() == 1)), "the parked claim was not served");
+    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until: h.now + 500 });
+    assert!(r.is_empty());
+    let t = h.token;
+    h.now += 501;
+    h.engine.tick(h.now);
+    assert!(h.collect(t).iter().any(|r| matches!(r, Reply::Claim(c) if c.leases.is_empty())));
+}
+
+#[test]
+fn a_lost_worker_loses_its_leases_after_the_grace_period() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    let l = h.claim("gone", 1).remove(0);
+    h.send(|_| Event::WorkerDown(WorkerId::new("gone").unwrap()));
+    h.now += cfg().worker_grace_ms + 1;
+    h.engine.tick(h.now);
+    h.now += cfg().backoff_base_ms + 1;
+    h.engine.tick(h.now);
+    let again = h.claim("other", 1).remove(0);
+    assert_eq!(again.task, l.task);
+    assert!(h.now < 1_000 + cfg().lease_ms, "reassigned before the full lease");
+}
+
+#[test]
+fn a_released_lease_is_requeued_without_counting_a_failure() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    for _ in 0..(cfg().max_attempts + 2) {
+        let l = h.claim("w", 1).remove(0);
+        assert_eq!(h.complete("w", &l, TaskOutcome::Released), CompleteReply::Accepted);
+    }
+    assert_eq!(h.state("j"), JobState::Running);
+}
+
+#[test]
+fn a_restarted_engine_resumes_from_persisted_results() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    // Complete a part of the work, and leave one lease in flight.
+    let mut in_flight = None;
+    for _ in 0..4 {
+        for l in h.claim("w", 2) {
+            h.complete("w", &l, compute(&m, &l));
+        }
+    }
+    if let Some(l) = h.claim("w", 1).pop() {
+        in_flight = Some(l);
+    }
+    let results: Vec<_> = h.commands.iter().filter_map(|c| match c {
+        Command::PersistResult { task, output } => Some((task.clone(), output.clone())),
+        _ => None,
+    }).collect();
+    assert!(!results.is_empty());
+    let rec = record("j", &m, &p);
+    let mut h2 = Harness::new(2);
+    h2.send(|_| Event::Recover { record: rec, results });
+    if let Some(l) = in_flight {
+        // The old epoch's lease is fenced off.
+        assert_eq!(h2.complete("w", &l, compute(&m, &l)), CompleteReply::Stale);
+    }
+    drive(&mut h2, &m, "w2");
+    let set = h2.finished_set().expect("recovered job did not finish");
+    assert_eq!(without_timings(set), without_timings(local(&m, &p)));
+}
+
+#[test]
+fn cancel_stops_a_job_and_drops_its_results() {
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    let l = h.claim("w", 1).remove(0);
+    let job = JobId::new("j").unwrap();
+    h.send(|token| Event::Cancel { token, job });
+    assert_eq!(h.state("j"), JobState::Cancelled);
+    assert_eq!(h.complete("w", &l, compute(&m, &l)), CompleteReply::Unknown);
+    assert!(h.claim("w", 4).is_empty());
+}
+
+#[test]
+fn noop_jobs_finish_after_all_their_tasks() {
+    let mut h = Harness::new(1);
+    let rec = JobRecord { id: JobId::new("n").unwrap(), kind: JobKind::Noop { tasks: 50 }, state: JobState::Queued, error: None, created_ms: 0 };
+    h.send(|token| Event::Submit { token, record: rec });
+    let mut n = 0;
+    loop {
+        let ls = h.claim("w", 8);
+        if ls.is_empty() {
+            break;
+        }
+        for l in ls {
+            assert_eq!(h.complete("w", &l, TaskOutcome::Done(TaskOutput::Noop)), CompleteReply::Accepted);
+            n += 1;
+        }
+    }
+    assert_eq!(n, 50);
+    assert_eq!(h.state("n"), JobState::Done);
+}

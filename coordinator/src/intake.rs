@@ -1,0 +1,152 @@
+//! Job intake: decode a submission, parse and validate the mesh with the planner (behind
+//! its panic boundary, off the async executor), hash it, answer from the cache when the
+//! (mesh, params) pair is known, else store the mesh and queue the job.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use planner::math::Point3;
+use planner::mesh::{LoadOptions, LoadedMesh, Mesh, MeshFormat, MeshHash, load};
+use planner::output::{GraspSet, MeshSummary};
+use planner::params::PlanParams;
+use protocol::msg::{GraspsReply, JobState, MeshBlob, MeshSource, Refusal, Refused, SubmitReply, Submission};
+use protocol::{JobId, ParamsHash, decode, encode};
+
+use crate::engine::{JobKind, JobRecord};
+use crate::store::Store;
+
+fn refused(code: Refusal, message: impl Into<String>) -> Refused {
+    Refused { code, message: message.into(), retry_after_ms: None }
+}
+
+/// A validated submission, ready for the engine, or an immediate answer.
+pub(crate) enum Intake {
+    /// Queue this job.
+    Queue(JobRecord),
+    /// Answer now (cache hit or refusal).
+    Answer(SubmitReply),
+}
+
+static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+fn now_ms() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as u64).unwrap_or(0)
+}
+
+/// A fresh job id: time, a process-wide counter and the process id, in hex.
+pub(crate) fn new_job_id() -> JobId {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let id = format!("j{:x}-{:x}-{n:x}", now_ms(), std::process::id());
+    // ok: hex digits and dashes are always a valid id.
+    JobId::new(id).expect("generated ids are valid")
+}
+
+fn summary(mesh: &Mesh, hash: MeshHash, report: &planner::mesh::MeshReport) -> MeshSummary {
+    let (lo, hi) = mesh.bounds().unwrap_or_default();
+    MeshSummary {
+        hash,
+        vertices: mesh.vertices.len(),
+        faces: mesh.faces.len(),
+        closed: report.closed,
+        bounds: [[lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z]],
+        warnings: report.warnings.clone(),
+    }
+}
+
+/// Encodes a loaded mesh as the blob workers fetch.
+pub(crate) fn blob_of(loaded: &LoadedMesh, hash: MeshHash) -> MeshBlob {
+    MeshBlob {
+        hash,
+        vertices: loaded.mesh.vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        faces: loaded.mesh.faces.clone(),
+        report: loaded.report.clone(),
+    }
+}
+
+/// Parses and validates uploaded bytes (blocking: call off the executor).
+pub(crate) fn load_mesh(data: &[u8], obj: bool, params: &PlanParams) -> Result<(LoadedMesh, MeshHash), Refused> {
+    let opts = LoadOptions { format: obj.then_some(MeshFormat::Obj), units: params.units, ..LoadOptions::default() };
+    let loaded = load(data, &opts).map_err(|e| refused(Refusal::InvalidMesh, e.to_string()))?;
+    let hash = loaded.mesh.hash();
+    Ok((loaded, hash))
+}
+
+/// Handles a decoded submission (blocking: parses meshes and reads the store).
+pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
+    let sub: Submission = match decode(payload) {
+        Ok(s) => s,
+        Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
+    };
+    let req = match sub {
+        Submission::Noop { tasks } => {
+            return Intake::Queue(JobRecord {
+                id: new_job_id(),
+                kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
+                state: JobState::Queued,
+                error: None,
+                created_ms: now_ms(),
+            });
+        }
+        Submission::Plan(r) => r,
+    };
+    if let Err(e) = req.params.validate() {
+        return Intake::Answer(SubmitReply::Refused(refused(Refusal::InvalidParams, e.to_string())));
+    }
+    let params_hash = match ParamsHash::new(planner::pipeline::params_hash(&req.params)) {
+        Ok(h) => h,
+        Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+    };
+    let summary = match &req.mesh {
+        MeshSource::Bytes { data, obj } => {
+            let (loaded, hash) = match load_mesh(data, *obj, &req.params) {
+                Ok(x) => x,
+                Err(r) => return Intake::Answer(SubmitReply::Refused(r)),
+            };
+            if let Some(hit) = cached(store, &hash, &params_hash) {
+                return Intake::Answer(hit);
+            }
+            if let Err(e) = store.put_mesh(&hash, &encode(&blob_of(&loaded, hash))) {
+                return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string())));
+            }
+            summary(&loaded.mesh, hash, &loaded.report)
+        }
+        MeshSource::Hash(hash) => {
+            if let Some(hit) = cached(store, hash, &params_hash) {
+                return Intake::Answer(hit);
+            }
+            let blob = match store.get_mesh(hash) {
+                Ok(Some(b)) => b,
+                Ok(None) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::UnknownMesh, format!("no mesh {hash} is stored: upload it first")))),
+                Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+            };
+            let blob: MeshBlob = match decode(&blob) {
+                Ok(b) => b,
+                Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+            };
+            let mesh = Mesh { vertices: blob.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(), faces: blob.faces.clone() };
+            summary(&mesh, *hash, &blob.report)
+        }
+    };
+    Intake::Queue(JobRecord {
+        id: new_job_id(),
+        kind: JobKind::Plan { mesh: summary, params: req.params, params_hash },
+        state: JobState::Queued,
+        error: None,
+        created_ms: now_ms(),
+    })
+}
+
+/// The cached grasp set for (mesh, params), as a submit reply.
+fn cached(store: &Store, mesh: &MeshHash, params: &ParamsHash) -> Option<SubmitReply> {
+    let bytes = store.get_grasp_set(mesh, params).ok()??;
+    let GraspsReply::Set(set) = decode::<GraspsReply>(&bytes).ok()? else { return None };
+    let job = store.list_grasp_sets(mesh).ok()?.into_iter().find(|e| &e.params_hash == params)?.job;
+    Some(SubmitReply::Cached { job, set })
+}
+
+/// Decodes a stored grasp set.
+pub(crate) fn decode_set(bytes: &[u8]) -> Option<GraspSet> {
+    match decode::<GraspsReply>(bytes).ok()? {
+        GraspsReply::Set(s) => Some(*s),
+        _ => None,
+    }
+}

@@ -1,0 +1,259 @@
+//! The coordinator's zenoh surface: one queryable per key of DESIGN.md §3, each served by
+//! a receive loop that spawns a task per query (no work in zenoh callbacks), the worker
+//! liveliness subscriber, and the event publisher.
+
+use std::sync::Arc;
+
+use protocol::msg::{
+    ClaimReply, ClaimRequest, CompleteRequest, GraspsReply, JobEvent, Refusal,
+    Refused, RenewRequest, StatusReply, SubmitReply,
+};
+use protocol::{JobId, KeySpace, decode, encode};
+use tokio::sync::mpsc;
+use zenoh::Session;
+use zenoh::key_expr::KeyExpr;
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+
+use crate::actor::EngineHandle;
+use crate::engine::{Event, Reply};
+use crate::intake::{Intake, intake};
+use crate::store::Store;
+
+/// Shared state of the query handlers.
+pub(crate) struct Ctx {
+    pub(crate) session: Session,
+    pub(crate) keys: KeySpace,
+    pub(crate) engine: EngineHandle,
+    pub(crate) store: Store,
+    /// Long-poll length of a claim with no work (ms).
+    pub(crate) claim_wait_ms: u64,
+    pub(crate) origin: std::time::Instant,
+}
+
+impl Ctx {
+    fn now(&self) -> u64 {
+        self.origin.elapsed().as_millis() as u64
+    }
+}
+
+/// zenoh's error type, wrapped once.
+#[derive(Debug, thiserror::Error)]
+#[error("zenoh: {0}")]
+pub struct ZenohError(pub String);
+
+fn payload(q: &Query) -> Vec<u8> {
+    q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default()
+}
+
+async fn reply(q: &Query, bytes: Vec<u8>) {
+    if let Err(e) = q.reply(q.key_expr().clone(), bytes).await {
+        tracing::debug!(error = %e, key = %q.key_expr(), "reply not sent");
+    }
+}
+
+fn bad(message: impl Into<String>) -> Refused {
+    Refused { code: Refusal::BadRequest, message: message.into(), retry_after_ms: None }
+}
+
+/// Declares `key` as a queryable and serves every query with `handler` in its own task.
+async fn serve<F, Fut>(ctx: &Arc<Ctx>, key: KeyExpr<'static>, handler: F) -> Result<tokio::task::JoinHandle<()>, ZenohError>
+where
+    F: Fn(Arc<Ctx>, Query) -> Fut + Send + Sync + 'static,
+    Fut: std::future::Future<Output = ()> + Send + 'static,
+{
+    let q = ctx.session.declare_queryable(key.clone()).complete(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let ctx = ctx.clone();
+    Ok(tokio::spawn(async move {
+        while let Ok(query) = q.recv_async().await {
+            tokio::spawn(handler(ctx.clone(), query));
+        }
+        tracing::debug!(%key, "queryable closed");
+    }))
+}
+
+/// Declares every queryable and subscriber; returns their tasks.
+pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(JobId, JobEvent)>) -> Result<Vec<tokio::task::JoinHandle<()>>, ZenohError> {
+    let k = ctx.keys.clone();
+    let mut tasks = vec![
+        serve(&ctx, k.jobs_submit(), handle_submit).await?,
+        serve(&ctx, k.queue_claim(), handle_claim).await?,
+        serve(&ctx, k.queue_renew(), handle_renew).await?,
+        serve(&ctx, k.queue_complete(), handle_complete).await?,
+        serve(&ctx, k.job_status_all(), handle_status).await?,
+        serve(&ctx, k.job_cancel_all(), handle_cancel).await?,
+        serve(&ctx, k.jobs_list(), handle_list).await?,
+        serve(&ctx, k.meshes_all(), handle_mesh).await?,
+        serve(&ctx, k.grasps_all(), handle_grasps).await?,
+        serve(&ctx, k.cluster_workers(), handle_workers).await?,
+    ];
+    // Worker liveliness.
+    let sub = ctx.session.liveliness().declare_subscriber(k.workers_all()).history(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let c = ctx.clone();
+    tasks.push(tokio::spawn(async move {
+        while let Ok(s) = sub.recv_async().await {
+            let Ok(w) = c.keys.parse_worker(s.key_expr().as_str()) else { continue };
+            match s.kind() {
+                SampleKind::Put => {
+                    tracing::info!(worker = %w, "worker joined");
+                    c.engine.notify(Event::WorkerUp(w));
+                }
+                SampleKind::Delete => {
+                    tracing::warn!(worker = %w, "worker left (its leases expire after the grace period)");
+                    c.engine.notify(Event::WorkerDown(w));
+                }
+            }
+        }
+    }));
+    // Event publisher.
+    let c = ctx.clone();
+    tasks.push(tokio::spawn(async move {
+        while let Some((job, event)) = events.recv().await {
+            if let Err(e) = c.session.put(c.keys.job_events(&job), encode(&event)).await {
+                tracing::debug!(error = %e, "event not published");
+            }
+        }
+    }));
+    Ok(tasks)
+}
+
+async fn handle_submit(ctx: Arc<Ctx>, q: Query) {
+    let body = payload(&q);
+    let store = ctx.store.clone();
+    let outcome = tokio::task::spawn_blocking(move || intake(&store, &body)).await;
+    let answer = match outcome {
+        Ok(Intake::Answer(a)) => a,
+        Ok(Intake::Queue(record)) => {
+            let span = tracing::info_span!("job", job = %record.id);
+            let _e = span.enter();
+            tracing::info!("job accepted");
+            drop(_e);
+            match ctx.engine.call(move |token| Event::Submit { token, record }).await {
+                Ok(Reply::Submit(r)) => r,
+                _ => SubmitReply::Refused(Refused { code: Refusal::Internal, message: "the coordinator is shutting down".into(), retry_after_ms: Some(1000) }),
+            }
+        }
+        Err(e) => SubmitReply::Refused(Refused { code: Refusal::Internal, message: format!("intake failed: {e}"), retry_after_ms: None }),
+    };
+    reply(&q, encode(&answer)).await;
+}
+
+async fn handle_claim(ctx: Arc<Ctx>, q: Query) {
+    let Ok(req) = decode::<ClaimRequest>(&payload(&q)) else {
+        let _ = q.reply_err("malformed claim").await;
+        return;
+    };
+    let wait_until = ctx.now() + ctx.claim_wait_ms;
+    let r = ctx
+        .engine
+        .call(move |token| Event::Claim { token, worker: req.worker, slots: req.slots, capacity: req.capacity, wait_until })
+        .await;
+    if let Ok(Reply::Claim(c)) = r {
+        reply(&q, encode(&c)).await;
+    } else {
+        reply(&q, encode(&ClaimReply { leases: Vec::new() })).await;
+    }
+}
+
+async fn handle_renew(ctx: Arc<Ctx>, q: Query) {
+    let Ok(req) = decode::<RenewRequest>(&payload(&q)) else {
+        let _ = q.reply_err("malformed renew").await;
+        return;
+    };
+    if let Ok(Reply::Renew(r)) = ctx.engine.call(move |token| Event::Renew { token, req }).await {
+        reply(&q, encode(&r)).await;
+    }
+}
+
+async fn handle_complete(ctx: Arc<Ctx>, q: Query) {
+    let req = match decode::<CompleteRequest>(&payload(&q)) {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = q.reply_err(format!("malformed result: {e}")).await;
+            return;
+        }
+    };
+    // The engine thread replies only after the result is flushed: the reply is the ack.
+    match ctx.engine.call(move |token| Event::Complete { token, req: Box::new(req) }).await {
+        Ok(Reply::Complete(r)) => reply(&q, encode(&r)).await,
+        _ => drop(q),
+    }
+}
+
+async fn handle_status(ctx: Arc<Ctx>, q: Query) {
+    let answer = match ctx.keys.parse_job(q.key_expr().as_str()) {
+        Ok((job, _)) => match ctx.engine.call(move |token| Event::Status { token, job }).await {
+            Ok(Reply::Status(s)) => s,
+            _ => return,
+        },
+        Err(e) => StatusReply::Refused(bad(e.to_string())),
+    };
+    reply(&q, encode(&answer)).await;
+}
+
+async fn handle_cancel(ctx: Arc<Ctx>, q: Query) {
+    let answer = match ctx.keys.parse_job(q.key_expr().as_str()) {
+        Ok((job, _)) => match ctx.engine.call(move |token| Event::Cancel { token, job }).await {
+            Ok(Reply::Status(s)) => s,
+            _ => return,
+        },
+        Err(e) => StatusReply::Refused(bad(e.to_string())),
+    };
+    reply(&q, encode(&answer)).await;
+}
+
+async fn handle_list(ctx: Arc<Ctx>, q: Query) {
+    if let Ok(Reply::List(l)) = ctx.engine.call(|token| Event::List { token }).await {
+        reply(&q, encode(&l)).await;
+    }
+}
+
+async fn handle_workers(ctx: Arc<Ctx>, q: Query) {
+    if let Ok(Reply::Workers(w)) = ctx.engine.call(|token| Event::Workers { token }).await {
+        reply(&q, encode(&w)).await;
+    }
+}
+
+async fn handle_mesh(ctx: Arc<Ctx>, q: Query) {
+    let Ok(hash) = ctx.keys.parse_mesh(q.key_expr().as_str()) else {
+        let _ = q.reply_err("malformed mesh key").await;
+        return;
+    };
+    let store = ctx.store.clone();
+    match tokio::task::spawn_blocking(move || store.get_mesh(&hash)).await {
+        Ok(Ok(Some(bytes))) => reply(&q, bytes).await,
+        _ => {
+            let _ = q.reply_err(format!("no mesh {hash}")).await;
+        }
+    }
+}
+
+async fn handle_grasps(ctx: Arc<Ctx>, q: Query) {
+    let (mesh, params) = match ctx.keys.parse_grasps(q.key_expr().as_str()) {
+        Ok(x) => x,
+        Err(e) => {
+            reply(&q, encode(&GraspsReply::Refused(bad(e.to_string())))).await;
+            return;
+        }
+    };
+    let store = ctx.store.clone();
+    let r = tokio::task::spawn_blocking(move || match params {
+        None => store.list_grasp_sets(&mesh).map(|l| encode(&GraspsReply::List(l))),
+        Some(p) => store.get_grasp_set(&mesh, &p).map(|s| {
+            s.unwrap_or_else(|| {
+                encode(&GraspsReply::Refused(Refused {
+                    code: Refusal::UnknownMesh,
+                    message: format!("no grasp set for mesh {mesh} with params {p}"),
+                    retry_after_ms: None,
+                }))
+            })
+        }),
+    })
+    .await;
+    match r {
+        Ok(Ok(bytes)) => reply(&q, bytes).await,
+        _ => {
+            let _ = q.reply_err("storage error").await;
+        }
+    }
+}

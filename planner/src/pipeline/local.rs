@@ -1,0 +1,123 @@
+//! In-process planning: every stage on the caller's rayon pool, chunked exactly as the
+//! cluster chunks it, merged in chunk order.
+
+use rayon::prelude::*;
+
+use crate::grasp::Grasp;
+use crate::gripper::GripperModel;
+use crate::output::GraspSet;
+use crate::params::PlanParams;
+use crate::pipeline::{
+    CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk,
+    merge_sampling, prepare, select_free,
+};
+use crate::math::Point3;
+use crate::robust::{RobustContext, RobustInput, RobustQuality, robust_chunk};
+use crate::sample::sample_chunk;
+
+/// How work is split into chunks (tasks, in the cluster).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Chunking {
+    /// Surface points per sampling chunk.
+    pub points_per_chunk: usize,
+    /// Grasps per collide chunk.
+    pub collide_per_chunk: usize,
+    /// Grasps per robust chunk.
+    pub robust_per_chunk: usize,
+}
+
+impl Default for Chunking {
+    fn default() -> Self {
+        Chunking { points_per_chunk: 500, collide_per_chunk: 8, robust_per_chunk: 8 }
+    }
+}
+
+/// A pipeline stage, reported to the caller's progress callback as it finishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageDone {
+    /// Mass properties and stable poses.
+    Prepare,
+    /// Sampling and pruning.
+    Sample,
+    /// Collision and crane grasps.
+    Collide,
+    /// Robust quality.
+    Robust,
+}
+
+fn ranges(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
+    let size = size.max(1);
+    (0..n.div_ceil(size)).map(|i| i * size..((i + 1) * size).min(n)).collect()
+}
+
+/// Plans `prepared` with `params`, calling `on_stage` after each stage (the caller may take
+/// timestamps there: the planner reads no clock). Runs on the current rayon pool.
+pub fn plan(
+    prepared: &PreparedMesh,
+    params: &PlanParams,
+    chunking: Chunking,
+    mut on_stage: impl FnMut(StageDone),
+) -> Result<GraspSet, PlanError> {
+    params.validate()?;
+    let settings = params.settings();
+    let prep = prepare(prepared, params)?;
+    on_stage(StageDone::Prepare);
+
+    let mut state = SamplingState::default();
+    while state.wants_round(params, &settings) {
+        let round = state.rounds;
+        let chunks: Vec<_> = ranges(settings.surface_points, chunking.points_per_chunk)
+            .into_par_iter()
+            .map(|r| {
+                sample_chunk(
+                    &prepared.object,
+                    &prepared.surface,
+                    params,
+                    &settings,
+                    round,
+                    r.start as u64..r.end as u64,
+                )
+            })
+            .collect();
+        merge_sampling(&mut state, chunks, params, &settings);
+    }
+    let pool: Vec<Grasp> = state.pool;
+    on_stage(StageDone::Sample);
+
+    let gripper = GripperModel::new(&params.gripper);
+    let items: Vec<(u32, Grasp)> = pool.iter().enumerate().map(|(i, g)| (i as u32, *g)).collect();
+    let collide: Vec<CollideResult> = items
+        .par_chunks(chunking.collide_per_chunk.max(1))
+        .map(|c| collide_chunk(&prepared.object, &gripper, &prep.poses, &settings, c))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect();
+    let free = select_free(&collide, params.grasps);
+    on_stage(StageDone::Collide);
+
+    let ctx = RobustContext {
+        object: &prepared.object,
+        gripper: &gripper,
+        com: Point3::new(prep.com[0], prep.com[1], prep.com[2]),
+        params,
+        settings: &settings,
+    };
+    let inputs: Vec<RobustInput> = free
+        .iter()
+        .enumerate()
+        .map(|(id, (pi, theta))| {
+            let g = &pool[*pi as usize];
+            RobustInput { id: id as u32, center: g.center, axis: g.axis, approach_angle: *theta }
+        })
+        .collect();
+    let qualities: Vec<RobustQuality> = inputs
+        .par_chunks(chunking.robust_per_chunk.max(1))
+        .map(|c| robust_chunk(&ctx, c))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect();
+    on_stage(StageDone::Robust);
+    Ok(assemble(&prepared.summary(), params, &prep, &pool, &collide, &free, &qualities))
+}

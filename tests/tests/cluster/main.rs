@@ -1,0 +1,268 @@
+//! Cluster tests with real processes on loopback: results equal `plan --local`, and faults
+//! (SIGKILL, SIGSTOP past the lease, coordinator crash and restart, duplicate delivery,
+//! a poison mesh, kill -9 during writes) lose nothing and corrupt nothing.
+//!
+//! Every wait is bounded; every process is killed when its test ends.
+
+use std::time::{Duration, Instant};
+
+use dnaas_tests::{Cluster, plan_local, read_set, signal, wait_output};
+
+const MESH: &str = "example:box";
+const T: Duration = Duration::from_secs(180);
+
+fn submit_wait(c: &Cluster, seed: &str, out: &str) -> dnaas_tests::Output {
+    let out = c.path(out);
+    c.client(&["submit", MESH, "--seed", seed, "--grasps", "20", "--wait", "--out", out.to_str().unwrap()], T)
+}
+
+fn local(c: &Cluster, seed: &str) -> serde_json::Value {
+    plan_local(MESH, &["--seed", seed, "--grasps", "20"], &c.path(&format!("local-{seed}.json")))
+}
+
+fn assert_same(c: &Cluster, seed: &str, out: &str) {
+    let got = read_set(&c.path(out));
+    let want = local(c, seed);
+    assert!(got == want, "cluster result differs from plan --local for seed {seed}");
+}
+
+#[test]
+fn cluster_result_equals_plan_local_with_one_and_three_workers() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0"]);
+    c.start_worker(&[], &[]);
+    let o = submit_wait(&c, "1", "one.json");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "1", "one.json");
+    c.start_worker(&[], &[]);
+    c.start_worker(&[], &[]);
+    let o = submit_wait(&c, "2", "three.json");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "2", "three.json");
+    // Work was spread: at least two workers completed tasks.
+    let w = c.client(&["workers"], T);
+    let v: serde_json::Value = serde_json::from_str(&w.stdout).unwrap();
+    let busy = v.as_array().unwrap().iter().filter(|w| w["completed"].as_u64().unwrap_or(0) > 0).count();
+    assert!(busy >= 2, "only {busy} worker(s) did any work: {}", w.stdout);
+}
+
+#[test]
+fn embedded_workers_and_cache_hits_by_request_and_by_mesh_hash_also_after_restart() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "2"]);
+    let o = submit_wait(&c, "3", "a.json");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "3", "a.json");
+    let again = submit_wait(&c, "3", "b.json");
+    assert_eq!(again.code(), 0);
+    assert!(again.stderr.contains("cached"), "second submission was not a cache hit: {}", again.stderr);
+    assert_eq!(read_set(&c.path("a.json")), read_set(&c.path("b.json")));
+    let hash = c.client(&["hash", MESH], T).stdout.trim().to_string();
+    assert_eq!(hash.len(), 64);
+    let out = c.path("by-hash.json");
+    let o = c.client(&["grasps", "--mesh-hash", &hash, "--out", out.to_str().unwrap()], T);
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_eq!(read_set(&out), read_set(&c.path("a.json")));
+    c.kill_coordinator();
+    c.restart_coordinator();
+    let out2 = c.path("by-hash-2.json");
+    let o = c.client(&["grasps", "--mesh-hash", &hash, "--out", out2.to_str().unwrap()], T);
+    assert_eq!(o.code(), 0, "after restart: {}", o.stderr);
+    assert_eq!(read_set(&out2), read_set(&c.path("a.json")));
+    let o = submit_wait(&c, "3", "c.json");
+    assert!(o.stderr.contains("cached"), "no cache hit after restart: {}", o.stderr);
+    // A mesh hash with nothing cached is a clear refusal (exit 1).
+    let o = c.client(&["grasps", "--mesh-hash", &"0".repeat(64)], T);
+    assert_eq!(o.code(), 1, "{}", o.stderr);
+    assert!(o.stderr.contains("no grasp set"), "{}", o.stderr);
+}
+
+#[test]
+fn sigkill_of_a_worker_mid_job_loses_nothing() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0", "--worker-grace-ms", "500"]);
+    let slow = [("DNAAS_TEST_TASK_DELAY_MS", "150")];
+    c.start_worker(&slow, &[]);
+    c.start_worker(&slow, &[]);
+    let out = c.path("k.json");
+    let child = c.spawn_client(&["submit", MESH, "--seed", "4", "--grasps", "20", "--wait", "--out", out.to_str().unwrap()]);
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&c.workers[0], "KILL");
+    let o = wait_output(child, T, "submit");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "4", "k.json");
+    assert!(c.coordinator_log().contains("worker left"), "the coordinator did not see the worker die");
+}
+
+#[test]
+fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0", "--lease-ms", "1000"]);
+    let paused = c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "400")], &["--slots", "1"]);
+    let out = c.path("s.json");
+    let child = c.spawn_client(&["submit", MESH, "--seed", "5", "--grasps", "20", "--wait", "--out", out.to_str().unwrap()]);
+    // Let it take a lease, then freeze it well past the lease; another worker finishes.
+    std::thread::sleep(Duration::from_millis(1200));
+    signal(&c.workers[paused], "STOP");
+    c.start_worker(&[], &[]);
+    let o = wait_output(child, T, "submit");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    signal(&c.workers[paused], "CONT");
+    // Its in-flight result arrives late and is refused by attempt number.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !c.worker_log(paused).contains("Stale") && !c.worker_log(paused).contains("lease lost") {
+        assert!(Instant::now() < deadline, "the paused worker's late result was not rejected:\n{}", c.worker_log(paused));
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert_same(&c, "5", "s.json");
+}
+
+#[test]
+fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0"]);
+    c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "100")], &[]);
+    let o = c.client(&["submit", MESH, "--seed", "6", "--grasps", "20"], T);
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    let job = o.stdout.trim().to_string();
+    std::thread::sleep(Duration::from_millis(2000));
+    c.kill_coordinator();
+    std::thread::sleep(Duration::from_millis(300));
+    c.restart_coordinator();
+    let deadline = Instant::now() + T;
+    loop {
+        let s = c.client(&["status", &job], T);
+        if s.code() == 0 {
+            let v: serde_json::Value = serde_json::from_str(&s.stdout).unwrap();
+            match v["state"].as_str() {
+                Some("done") => break,
+                Some("failed") | Some("cancelled") => panic!("job ended badly: {}", s.stdout),
+                _ => {}
+            }
+        }
+        assert!(Instant::now() < deadline, "the job did not finish after the restart");
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let out = c.path("r.json");
+    let o = c.client(&["grasps", "--job", &job, "--out", out.to_str().unwrap()], T);
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "6", "r.json");
+    assert!(c.coordinator_log().contains("resumed=1"), "the restart did not resume the job:\n{}", c.coordinator_log());
+}
+
+#[test]
+fn duplicate_result_delivery_is_harmless() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0"]);
+    let w = c.start_worker(&[("DNAAS_TEST_DUPLICATE_RESULTS", "1")], &[]);
+    let o = submit_wait(&c, "7", "d.json");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "7", "d.json");
+    assert!(c.worker_log(w).contains("Duplicate"), "no duplicate was delivered:\n{}", c.worker_log(w));
+}
+
+#[test]
+fn twenty_concurrent_jobs_all_finish() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "2", "--worker-slots", "2"]);
+    let children: Vec<_> = (0..20)
+        .map(|i| {
+            let out = c.path(&format!("c{i}.json"));
+            c.spawn_client(&["submit", "example:tetrahedron", "--seed", &i.to_string(), "--grasps", "5", "--wait", "--out", out.to_str().unwrap()])
+        })
+        .collect();
+    for (i, ch) in children.into_iter().enumerate() {
+        let o = wait_output(ch, Duration::from_secs(300), "concurrent submit");
+        assert_eq!(o.code(), 0, "job {i}: {}", o.stderr);
+        let v = read_set(&c.path(&format!("c{i}.json")));
+        assert_eq!(v["params"]["seed"].as_u64(), Some(i as u64));
+    }
+}
+
+#[test]
+fn a_mesh_that_fails_deterministically_fails_fast_without_stalling_others() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "2"]);
+    // A flat square: it parses and validates (with warnings) but has no 3-D hull.
+    let flat = c.path("flat.obj");
+    std::fs::write(&flat, "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n").unwrap();
+    let good_out = c.path("g.json");
+    let good = c.spawn_client(&["submit", MESH, "--seed", "8", "--grasps", "20", "--wait", "--out", good_out.to_str().unwrap()]);
+    let start = Instant::now();
+    let o = c.client(&["submit", flat.to_str().unwrap(), "--wait"], T);
+    assert_eq!(o.code(), 1, "{}", o.stderr);
+    assert!(o.stderr.contains("failed"), "{}", o.stderr);
+    assert!(start.elapsed() < Duration::from_secs(20), "the poison job took {:?}", start.elapsed());
+    let o = wait_output(good, T, "good submit");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "8", "g.json");
+    // Garbage is refused at intake with exit code 1 and a reason.
+    let junk = c.path("junk.obj");
+    std::fs::write(&junk, "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let o = c.client(&["submit", junk.to_str().unwrap()], T);
+    assert_eq!(o.code(), 1);
+    assert!(o.stderr.contains("invalid_mesh"), "{}", o.stderr);
+}
+
+#[test]
+fn a_worker_started_before_the_coordinator_joins_when_it_comes_up() {
+    let mut c = Cluster::new();
+    c.start_worker(&[], &[]);
+    std::thread::sleep(Duration::from_millis(1500));
+    c.start_coordinator(&["--workers", "0"]);
+    let o = submit_wait(&c, "9", "e.json");
+    assert_eq!(o.code(), 0, "{}", o.stderr);
+    assert_same(&c, "9", "e.json");
+}
+
+#[test]
+fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "2"]);
+    let mut done: Vec<(String, serde_json::Value)> = Vec::new();
+    let mut accepted: Vec<String> = Vec::new();
+    for round in 0..4u64 {
+        // Submit a burst, collect acknowledgements, kill -9 while jobs are being written.
+        for k in 0..4u64 {
+            let seed = (round * 10 + k).to_string();
+            let o = c.client(&["submit", "example:tetrahedron", "--seed", &seed, "--grasps", "5"], T);
+            if o.code() == 0 {
+                accepted.push(o.stdout.trim().to_string());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(300 + 250 * round));
+        for job in &accepted {
+            let s = c.client(&["status", job], Duration::from_secs(20));
+            if s.code() == 0 && s.stdout.contains("\"done\"") && !done.iter().any(|(j, _)| j == job) {
+                let out = c.path(&format!("{job}.json"));
+                let g = c.client(&["grasps", "--job", job, "--out", out.to_str().unwrap()], T);
+                if g.code() == 0 {
+                    done.push((job.clone(), read_set(&out)));
+                }
+            }
+        }
+        c.kill_coordinator();
+        c.restart_coordinator();
+    }
+    assert!(!done.is_empty(), "no job finished between kills: the test proves nothing");
+    for (job, set) in &done {
+        let out = c.path(&format!("{job}-after.json"));
+        let g = c.client(&["grasps", "--job", job, "--out", out.to_str().unwrap()], T);
+        assert_eq!(g.code(), 0, "acknowledged grasp set of {job} lost: {}", g.stderr);
+        assert_eq!(&read_set(&out), set, "grasp set of {job} changed");
+    }
+    // Every acknowledged submission is still known, and finishes.
+    for job in &accepted {
+        let deadline = Instant::now() + T;
+        loop {
+            let s = c.client(&["status", job], T);
+            assert_eq!(s.code(), 0, "acknowledged job {job} lost: {}", s.stderr);
+            if s.stdout.contains("\"done\"") {
+                break;
+            }
+            assert!(!s.stdout.contains("\"failed\""), "{}", s.stdout);
+            assert!(Instant::now() < deadline, "job {job} never finished");
+            std::thread::sleep(Duration::from_millis(300));
+        }
+    }
+}

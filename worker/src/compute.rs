@@ -1,0 +1,75 @@
+//! What a worker computes for each task: a pure function of the task spec and the prepared
+//! mesh, run on the worker's rayon pool. Also used by the coordinator's engine tests.
+
+use planner::gripper::GripperModel;
+use planner::math::Point3;
+use planner::pipeline::{PreparedMesh, collide_chunk, prepare};
+use planner::robust::{RobustContext, robust_chunk};
+use planner::sample::sample_chunk;
+use protocol::msg::{TaskOutput, TaskSpec};
+
+/// A task that could not be computed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct TaskFailure {
+    /// Retrying elsewhere may help (false for bad input: the job fails at once).
+    pub retryable: bool,
+    /// Why.
+    pub message: String,
+}
+
+/// The mesh a spec works on, if any.
+pub fn spec_mesh(spec: &TaskSpec) -> Option<planner::mesh::MeshHash> {
+    match spec {
+        TaskSpec::Prepare { mesh, .. }
+        | TaskSpec::Sample { mesh, .. }
+        | TaskSpec::Collide { mesh, .. }
+        | TaskSpec::Robust { mesh, .. } => Some(*mesh),
+        TaskSpec::Noop => None,
+    }
+}
+
+/// Computes `spec` on `mesh` (required for every spec but `Noop`). Runs on the current
+/// rayon pool; a panic inside the planner is caught and reported as a non-retryable failure.
+pub fn compute(spec: &TaskSpec, mesh: Option<&PreparedMesh>) -> Result<TaskOutput, TaskFailure> {
+    let need = || TaskFailure { retryable: true, message: "the task's mesh is not available".into() };
+    let run = || -> Result<TaskOutput, TaskFailure> {
+        match spec {
+            TaskSpec::Noop => Ok(TaskOutput::Noop),
+            TaskSpec::Prepare { params, .. } => {
+                let m = mesh.ok_or_else(need)?;
+                prepare(m, params)
+                    .map(TaskOutput::Prepare)
+                    .map_err(|e| TaskFailure { retryable: false, message: e.to_string() })
+            }
+            TaskSpec::Sample { params, round, start, end, .. } => {
+                let m = mesh.ok_or_else(need)?;
+                let settings = params.settings();
+                Ok(TaskOutput::Sample(sample_chunk(&m.object, &m.surface, params, &settings, *round, *start..*end)))
+            }
+            TaskSpec::Collide { params, poses, items, .. } => {
+                let m = mesh.ok_or_else(need)?;
+                let settings = params.settings();
+                let gripper = GripperModel::new(&params.gripper);
+                Ok(TaskOutput::Collide(collide_chunk(&m.object, &gripper, poses, &settings, items)))
+            }
+            TaskSpec::Robust { params, com, inputs, .. } => {
+                let m = mesh.ok_or_else(need)?;
+                let settings = params.settings();
+                let gripper = GripperModel::new(&params.gripper);
+                let ctx = RobustContext {
+                    object: &m.object,
+                    gripper: &gripper,
+                    com: Point3::new(com[0], com[1], com[2]),
+                    params,
+                    settings: &settings,
+                };
+                Ok(TaskOutput::Robust(robust_chunk(&ctx, inputs)))
+            }
+        }
+    };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+        Ok(r) => r,
+        Err(_) => Err(TaskFailure { retryable: false, message: "the planner panicked on this task (a bug: please report the mesh)".into() }),
+    }
+}

@@ -1,0 +1,278 @@
+//! The worker's loops: claim (pull leases while slots are free), compute (rayon pool),
+//! renew (heartbeats for held leases), complete (deliver each result until acknowledged).
+//! On shutdown it stops claiming, lets running tasks finish for `drain`, and hands back
+//! whatever is still running.
+
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use protocol::msg::{ClaimReply, ClaimRequest, CompleteReply, CompleteRequest, Lease, RenewReply, RenewRequest, TaskOutcome};
+use protocol::{KeySpace, TaskId, WorkerId, rpc};
+use tokio::sync::{Semaphore, watch};
+use tracing::Instrument;
+use zenoh::Session;
+
+use crate::compute::{TaskFailure, compute, spec_mesh};
+use crate::mesh_cache::MeshCache;
+
+/// Test-only fault injection (set by the integration tests through the environment of a
+/// worker process; never on by default).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Faults {
+    /// Sleep this long before computing each task (makes jobs long enough to kill a
+    /// process mid-job).
+    pub task_delay: Duration,
+    /// Deliver every result twice.
+    pub duplicate_results: bool,
+}
+
+/// Worker settings.
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    /// This worker's id (unique in the cluster).
+    pub id: WorkerId,
+    /// Leases held at once.
+    pub slots: u32,
+    /// Compute threads (0: all cores).
+    pub threads: usize,
+    /// Key space.
+    pub keys: KeySpace,
+    /// Prepared meshes kept.
+    pub mesh_cache: usize,
+    /// How long to let running tasks finish at shutdown before handing them back.
+    pub drain: Duration,
+    /// Fault injection for tests.
+    pub faults: Faults,
+}
+
+struct Held {
+    attempt: u32,
+    lost: bool,
+}
+
+struct Shared {
+    session: Session,
+    cfg: WorkerConfig,
+    pool: Arc<rayon::ThreadPool>,
+    meshes: MeshCache,
+    held: Mutex<BTreeMap<TaskId, Held>>,
+    renew_every: Mutex<Duration>,
+}
+
+/// A worker failure that stops it.
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    /// The compute pool could not start.
+    #[error("cannot start the compute pool: {0}")]
+    Pool(String),
+    /// zenoh refused a declaration.
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}
+
+fn backoff(attempt: u32) -> Duration {
+    let ms = (100u64 << attempt.min(5)).min(2_000);
+    // Jitter from the wall clock's sub-second part spreads retries of many workers apart.
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let jitter = nanos as u64 % 100;
+    Duration::from_millis(ms + jitter)
+}
+
+/// Runs a worker on `session` until `shutdown` resolves.
+pub async fn run(session: Session, cfg: WorkerConfig, shutdown: impl Future<Output = ()>) -> Result<(), WorkerError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(cfg.threads)
+        .thread_name({
+            let id = cfg.id.to_string();
+            move |i| format!("dnaas-{id}-{i}")
+        })
+        .build()
+        .map_err(|e| WorkerError::Pool(e.to_string()))?;
+    let _token = session
+        .liveliness()
+        .declare_token(cfg.keys.worker(&cfg.id))
+        .await
+        .map_err(|e| WorkerError::Zenoh(e.to_string()))?;
+    let shared = Arc::new(Shared {
+        session,
+        meshes: MeshCache::new(cfg.mesh_cache),
+        pool: Arc::new(pool),
+        held: Mutex::new(BTreeMap::new()),
+        renew_every: Mutex::new(Duration::from_secs(3)),
+        cfg,
+    });
+    tracing::info!(worker = %shared.cfg.id, slots = shared.cfg.slots, "worker started");
+    let slots = Arc::new(Semaphore::new(shared.cfg.slots.max(1) as usize));
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let renewer = tokio::spawn(renew_loop(shared.clone(), stop_rx.clone()));
+    let claimer = tokio::spawn(claim_loop(shared.clone(), slots.clone(), stop_rx.clone()));
+    shutdown.await;
+    tracing::info!(worker = %shared.cfg.id, "shutting down: no new leases");
+    let _ = stop_tx.send(true);
+    let _ = claimer.await;
+    // Drain: wait for running tasks, then hand back the rest.
+    let total = shared.cfg.slots.max(1);
+    let drained = tokio::time::timeout(shared.cfg.drain, slots.acquire_many(total)).await;
+    if drained.is_err() {
+        let still: Vec<(TaskId, u32)> = lock(&shared.held).iter().map(|(t, h)| (t.clone(), h.attempt)).collect();
+        for (task, attempt) in still {
+            tracing::warn!(task = %task, "handing back an unfinished lease");
+            let req = CompleteRequest { worker: shared.cfg.id.clone(), task, attempt, outcome: TaskOutcome::Released };
+            let _ = rpc::call::<_, CompleteReply>(&shared.session, &shared.cfg.keys.queue_complete(), &req, Duration::from_secs(2)).await;
+        }
+    }
+    renewer.abort();
+    Ok(())
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch::Receiver<bool>) {
+    let mut failures = 0u32;
+    loop {
+        let first = tokio::select! {
+            _ = stop.wait_for(|s| *s) => return,
+            p = slots.clone().acquire_owned() => match p { Ok(p) => p, Err(_) => return },
+        };
+        let mut permits = vec![first];
+        while let Ok(p) = slots.clone().try_acquire_owned() {
+            permits.push(p);
+        }
+        let req = ClaimRequest { worker: shared.cfg.id.clone(), slots: permits.len() as u32, capacity: shared.cfg.slots };
+        let call = rpc::call::<_, ClaimReply>(&shared.session, &shared.cfg.keys.queue_claim(), &req, Duration::from_secs(8));
+        let reply = tokio::select! {
+            _ = stop.wait_for(|s| *s) => return,
+            r = call => r,
+        };
+        match reply {
+            Ok(ClaimReply { leases }) => {
+                failures = 0;
+                for lease in leases {
+                    let Some(permit) = permits.pop() else {
+                        tracing::error!("coordinator granted more leases than slots asked for");
+                        break;
+                    };
+                    *lock(&shared.renew_every) = Duration::from_millis((lease.lease_ms / 3).max(50));
+                    lock(&shared.held).insert(lease.task.clone(), Held { attempt: lease.attempt, lost: false });
+                    let s = shared.clone();
+                    let span = tracing::info_span!("task", task = %lease.task, attempt = lease.attempt);
+                    tokio::spawn(
+                        async move {
+                            handle_lease(&s, lease).await;
+                            drop(permit);
+                        }
+                        .instrument(span),
+                    );
+                }
+            }
+            Err(e) => {
+                drop(permits);
+                failures += 1;
+                if failures == 1 || failures % 20 == 0 {
+                    tracing::warn!(error = %e, "claim failed; retrying");
+                }
+                tokio::select! {
+                    _ = stop.wait_for(|s| *s) => return,
+                    _ = tokio::time::sleep(backoff(failures)) => {}
+                }
+            }
+        }
+    }
+}
+
+async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
+    loop {
+        let every = *lock(&shared.renew_every);
+        tokio::select! {
+            _ = tokio::time::sleep(every) => {}
+            _ = stop.wait_for(|s| *s) => {}
+        }
+        let leases: Vec<(TaskId, u32)> = lock(&shared.held).iter().filter(|(_, h)| !h.lost).map(|(t, h)| (t.clone(), h.attempt)).collect();
+        if leases.is_empty() {
+            if *stop.borrow() && lock(&shared.held).is_empty() {
+                return;
+            }
+            continue;
+        }
+        let req = RenewRequest { worker: shared.cfg.id.clone(), leases: leases.clone() };
+        match rpc::call::<_, RenewReply>(&shared.session, &shared.cfg.keys.queue_renew(), &req, Duration::from_secs(3)).await {
+            Ok(r) => {
+                let mut held = lock(&shared.held);
+                for ((task, _), ok) in leases.iter().zip(r.valid) {
+                    if !ok {
+                        if let Some(h) = held.get_mut(task) {
+                            tracing::warn!(task = %task, "lease lost: the result will be dropped");
+                            h.lost = true;
+                        }
+                    }
+                }
+            }
+            Err(e) => tracing::debug!(error = %e, "renew failed"),
+        }
+    }
+}
+
+async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
+    let mesh = match spec_mesh(&lease.spec) {
+        Some(h) => match shared.meshes.get(&shared.session, &shared.cfg.keys, &shared.pool, h).await {
+            Ok(m) => Some(m),
+            Err(f) => return TaskOutcome::Failed { retryable: f.retryable, message: f.message },
+        },
+        None => None,
+    };
+    if !shared.cfg.faults.task_delay.is_zero() {
+        tokio::time::sleep(shared.cfg.faults.task_delay).await;
+    }
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let spec = lease.spec.clone();
+    shared.pool.spawn(move || {
+        let _ = tx.send(compute(&spec, mesh.as_deref()));
+    });
+    match rx.await {
+        Ok(Ok(out)) => TaskOutcome::Done(out),
+        Ok(Err(TaskFailure { retryable, message })) => TaskOutcome::Failed { retryable, message },
+        Err(_) => TaskOutcome::Failed { retryable: true, message: "compute pool stopped".into() },
+    }
+}
+
+async fn handle_lease(shared: &Arc<Shared>, lease: Lease) {
+    let started = Instant::now();
+    let outcome = compute_task(shared, &lease).await;
+    tracing::debug!(ms = started.elapsed().as_millis() as u64, "computed");
+    let req = CompleteRequest { worker: shared.cfg.id.clone(), task: lease.task.clone(), attempt: lease.attempt, outcome };
+    let sends = if shared.cfg.faults.duplicate_results { 2 } else { 1 };
+    for _ in 0..sends {
+        deliver(shared, &req).await;
+    }
+    lock(&shared.held).remove(&lease.task);
+}
+
+/// Delivers a result until the coordinator acknowledges it (it replies only once the
+/// result is persisted), the lease is reported lost, or ten minutes pass.
+async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
+    let give_up = Instant::now() + Duration::from_secs(600);
+    let mut attempt = 0;
+    while Instant::now() < give_up {
+        if lock(&shared.held).get(&req.task).is_some_and(|h| h.lost) {
+            return;
+        }
+        match rpc::call::<_, CompleteReply>(&shared.session, &shared.cfg.keys.queue_complete(), req, Duration::from_secs(10)).await {
+            Ok(r) => {
+                if r != CompleteReply::Accepted {
+                    tracing::info!(task = %req.task, reply = ?r, "result not used");
+                }
+                return;
+            }
+            Err(e) => {
+                attempt += 1;
+                tracing::warn!(task = %req.task, error = %e, "result not acknowledged; retrying");
+                tokio::time::sleep(backoff(attempt)).await;
+            }
+        }
+    }
+    tracing::error!(task = %req.task, "gave up delivering a result; its lease will expire and it will be recomputed");
+}
