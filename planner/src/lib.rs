@@ -9,6 +9,7 @@
 //! - [`math`]: scalar and vector aliases, f64 <-> parry3d f32 conversions.
 //! - [`seed`]: seeded random streams per (request seed, stage, item).
 //! - [`mesh`]: canonical mesh, OBJ/STL loading, welding, orientation, validation, hashing.
+//! - [`mass`]: volume, centre of mass, inertia and principal axes.
 //! - [`grasp`]: grasp frames and the grasp distance.
 //! - [`gripper`]: the parametric gripper.
 //! - [`params`]: request parameters and per-profile settings.
@@ -18,6 +19,7 @@
 
 pub mod grasp;
 pub mod gripper;
+pub mod mass;
 pub mod math;
 pub mod mesh;
 pub mod object;

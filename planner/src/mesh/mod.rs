@@ -2,9 +2,35 @@
 //!
 //! Layout:
 //! - `types` (this file): [`Mesh`], [`MeshReport`], [`MeshHash`], [`Units`], [`Limits`].
-//! - loading, welding, orientation, topology checks and hashing live in sibling modules.
+//! - `load`: [`load`], [`from_triangles`], [`LoadOptions`], [`MeshFormat`], [`LoadedMesh`];
+//!   the panic boundary and the repair path.
+//! - `error`: [`MeshError`] (one variant per class of bad input), [`Location`], [`IndexKind`].
+//! - `text`, `parse_obj`, `parse_stl`, `raw`: readers producing a raw triangle list.
+//! - `weld`: welding, degenerate faces, renumbering by first use.
+//! - `topology`: edge counts and components; `orient` (with `containment`): winding.
+//! - `hash`: [`Mesh::hash`], [`MeshHash`] text form; `write_obj`: [`Mesh::to_obj`].
 
 use serde::{Deserialize, Serialize};
+
+mod containment;
+mod error;
+mod hash;
+mod load;
+mod orient;
+mod parse_obj;
+mod parse_stl;
+mod raw;
+mod text;
+mod topology;
+mod weld;
+mod write_obj;
+
+pub use error::{IndexKind, Location, MeshError};
+pub use hash::{MESH_HASH_DOMAIN, MeshHashParseError};
+pub use load::{
+    LoadOptions, LoadedMesh, MAX_PLAUSIBLE_DIAGONAL, MIN_PLAUSIBLE_DIAGONAL, MeshFormat,
+    detect_format, from_triangles, load,
+};
 
 use crate::math::{Point3, Vec3};
 

@@ -1,0 +1,277 @@
+//! The loading entry points: [`load`] (bytes of an OBJ or STL file) and [`from_triangles`]
+//! (an in-memory triangle list), both behind a panic boundary and both ending in the same
+//! repair path: weld bit-identical vertices, drop degenerate faces, make the winding
+//! consistent and outward, renumber vertices by first use, and report what was found.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::{IndexKind, Location, MeshError};
+use super::orient::orient;
+use super::parse_obj::parse_obj;
+use super::parse_stl::{binary_stl_facets, parse_stl_ascii, parse_stl_binary};
+use super::raw::{RawMesh, scale_coordinates};
+use super::topology::{edge_stats, vertex_components};
+use super::weld::{drop_degenerate, renumber_by_first_use, weld};
+use super::{Limits, Mesh, MeshReport, Units};
+use crate::math::Point3;
+
+/// A mesh file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeshFormat {
+    /// Wavefront OBJ (text).
+    Obj,
+    /// Binary STL.
+    StlBinary,
+    /// ASCII STL.
+    StlAscii,
+}
+
+/// How to read a mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LoadOptions {
+    /// The file format; detected with [`detect_format`] when `None`.
+    pub format: Option<MeshFormat>,
+    /// Units of the file's coordinates (the mesh is scaled to metres).
+    pub units: Units,
+    /// Input limits.
+    pub limits: Limits,
+}
+
+/// A loaded, repaired mesh and what was found and fixed on the way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedMesh {
+    /// The canonical mesh (metres, welded, wound outward, vertices in order of first use).
+    pub mesh: Mesh,
+    /// Findings, repairs and warnings.
+    pub report: MeshReport,
+}
+
+/// A bounding-box diagonal below this (metres) draws a scale warning.
+pub const MIN_PLAUSIBLE_DIAGONAL: f64 = 1e-3;
+/// A bounding-box diagonal above this (metres) draws a scale warning.
+pub const MAX_PLAUSIBLE_DIAGONAL: f64 = 10.0;
+
+/// Guesses the format: binary STL when the size is exactly `84 + 50 n` for the facet count
+/// `n` in its header; ASCII STL when the text starts with `solid` and contains `facet`;
+/// otherwise OBJ.
+pub fn detect_format(bytes: &[u8]) -> MeshFormat {
+    if binary_stl_facets(bytes).is_some() {
+        return MeshFormat::StlBinary;
+    }
+    let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let start = body.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(body.len());
+    let head = &body[start..];
+    let solid = head.starts_with(b"solid")
+        && head.get(5).is_none_or(|b| b.is_ascii_whitespace());
+    if solid && head.windows(5).any(|w| w == b"facet") {
+        MeshFormat::StlAscii
+    } else {
+        MeshFormat::Obj
+    }
+}
+
+/// Reads, validates and repairs a mesh file. Never panics: a panic inside is caught and
+/// returned as [`MeshError::Internal`].
+pub fn load(bytes: &[u8], opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
+    if bytes.len() > opts.limits.max_bytes {
+        return Err(MeshError::TooLarge { bytes: bytes.len(), limit: opts.limits.max_bytes });
+    }
+    guarded(|| {
+        let scale = opts.units.to_metres();
+        let raw = match opts.format.unwrap_or_else(|| detect_format(bytes)) {
+            MeshFormat::Obj => parse_obj(bytes, scale, opts.limits)?,
+            MeshFormat::StlBinary => parse_stl_binary(bytes, scale, opts.limits)?,
+            MeshFormat::StlAscii => parse_stl_ascii(bytes, scale, opts.limits)?,
+        };
+        repair(raw)
+    })
+}
+
+/// Validates and repairs an in-memory triangle list (coordinates in `opts.units`) exactly as
+/// [`load`] does a file. `opts.format` is ignored.
+pub fn from_triangles(
+    vertices: Vec<Point3>,
+    faces: Vec<[u32; 3]>,
+    opts: &LoadOptions,
+) -> Result<LoadedMesh, MeshError> {
+    guarded(|| {
+        let limits = &opts.limits;
+        if vertices.len() > limits.max_vertices {
+            let at = Location::Vertex(limits.max_vertices);
+            return Err(MeshError::TooManyVertices { at, limit: limits.max_vertices });
+        }
+        if faces.len() > limits.max_faces {
+            let at = Location::Face(limits.max_faces);
+            return Err(MeshError::TooManyFaces { at, limit: limits.max_faces });
+        }
+        let scale = opts.units.to_metres();
+        let positions = vertices
+            .iter()
+            .enumerate()
+            .map(|(i, p)| scale_coordinates([p.x, p.y, p.z], scale, limits, Location::Vertex(i)))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (f, t) in faces.iter().enumerate() {
+            if let Some(&i) = t.iter().find(|&&i| i as usize >= positions.len()) {
+                return Err(MeshError::IndexOutOfRange {
+                    at: Location::Face(f),
+                    kind: IndexKind::Vertex,
+                    index: i as i64,
+                    count: positions.len(),
+                });
+            }
+        }
+        repair(RawMesh { positions, triangles: faces, warnings: Vec::new() })
+    })
+}
+
+/// Runs `f`, turning a panic into [`MeshError::Internal`].
+pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, MeshError>) -> Result<T, MeshError> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let detail = if let Some(s) = payload.downcast_ref::<&str>() {
+                (*s).to_string()
+            } else if let Some(s) = payload.downcast_ref::<String>() {
+                s.clone()
+            } else {
+                "panic".to_string()
+            };
+            Err(MeshError::Internal { detail })
+        }
+    }
+}
+
+/// The shared repair path (see the module doc).
+fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
+    let input_faces = raw.triangles.len();
+    if input_faces == 0 {
+        return Err(MeshError::NoFaces { vertices: raw.positions.len() });
+    }
+    let (welded, tris) = weld(&raw.positions, &raw.triangles);
+    let (tris, dropped) = drop_degenerate(&welded, &tris);
+    if tris.is_empty() {
+        return Err(MeshError::AllFacesDegenerate { faces: input_faces });
+    }
+    let stats = edge_stats(&tris);
+    let o = orient(&welded, &tris, &stats);
+    let tris: Vec<[u32; 3]> =
+        tris.iter().zip(&o.flip).map(|(&[a, b, c], &f)| if f { [a, c, b] } else { [a, b, c] }).collect();
+    let (vertices, faces) = renumber_by_first_use(&welded, &tris);
+    let mesh = Mesh { vertices, faces };
+    let components = vertex_components(mesh.vertices.len(), &mesh.faces);
+    let closed = stats.boundary == 0 && stats.non_manifold == 0 && o.conflicts == 0;
+
+    let mut warnings = raw.warnings;
+    if dropped > 0 {
+        warnings.push(format!("dropped {dropped} degenerate face(s) (repeated vertices or zero area)"));
+    }
+    let unused = welded.len() - mesh.vertices.len();
+    if unused > 0 {
+        warnings.push(format!("removed {unused} unused vertices"));
+    }
+    if stats.boundary > 0 {
+        warnings.push(format!(
+            "the mesh is open ({} boundary edges): it is not watertight, so its volume and \
+             centre of mass are estimates",
+            stats.boundary
+        ));
+    }
+    if stats.non_manifold > 0 {
+        warnings.push(format!(
+            "{} non-manifold edge(s) (shared by more than two faces)",
+            stats.non_manifold
+        ));
+    }
+    if o.conflicts > 0 {
+        warnings.push(format!(
+            "{} edge(s) join faces whose winding cannot be made consistent (non-orientable)",
+            o.conflicts
+        ));
+    }
+    if components > 1 {
+        warnings.push(format!("the mesh has {components} separate components"));
+    }
+    if o.reoriented > 0 {
+        warnings.push(format!(
+            "fixed inconsistent winding: {} face(s) flipped to agree with their neighbours",
+            o.reoriented
+        ));
+    }
+    if o.inside_out_patches > 0 {
+        warnings.push(if o.patches == 1 {
+            "fixed inward winding: the mesh was inside out (negative volume) and was flipped"
+                .to_string()
+        } else {
+            format!(
+                "fixed inward winding: {} of {} pieces were inside out and were flipped",
+                o.inside_out_patches, o.patches
+            )
+        });
+    }
+    if o.cavities > 0 {
+        warnings.push(format!("{} closed inner shell(s) kept as cavity walls", o.cavities));
+    }
+    if o.nesting_skipped {
+        warnings.push("too many separate pieces to look for cavities: all wound outward".into());
+    }
+    warnings.extend(scale_warning(&mesh));
+
+    let report = MeshReport {
+        closed,
+        boundary_edges: stats.boundary,
+        non_manifold_edges: stats.non_manifold,
+        components,
+        welded_vertices: raw.positions.len() - welded.len(),
+        dropped_faces: dropped,
+        reoriented_faces: o.reoriented,
+        flipped_inside_out: o.inside_out_patches > 0,
+        warnings,
+    };
+    Ok(LoadedMesh { mesh, report })
+}
+
+/// A warning when the bounding box is implausibly small or large for a graspable object.
+fn scale_warning(mesh: &Mesh) -> Option<String> {
+    let (lo, hi) = mesh.bounds()?;
+    let d = (hi - lo).norm();
+    if d < MIN_PLAUSIBLE_DIAGONAL {
+        Some(format!(
+            "the mesh is tiny: its bounding-box diagonal is {d:.3e} m (under 1 mm); \
+             check --units (did you mean --units m?)"
+        ))
+    } else if d > MAX_PLAUSIBLE_DIAGONAL {
+        Some(format!(
+            "the mesh is huge: its bounding-box diagonal is {d:.3e} m (over 10 m); \
+             did you mean --units mm?"
+        ))
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_panic_boundary_turns_a_panic_into_an_error() {
+        let r: Result<(), MeshError> = guarded(|| panic!("boom {}", 7));
+        assert_eq!(r, Err(MeshError::Internal { detail: "boom 7".into() }));
+        let r: Result<u8, MeshError> = guarded(|| Ok(3));
+        assert_eq!(r, Ok(3));
+    }
+
+    #[test]
+    fn detection() {
+        assert_eq!(detect_format(b"solid x\n facet normal 0 0 1\n"), MeshFormat::StlAscii);
+        assert_eq!(detect_format(b"  solid x\n"), MeshFormat::Obj);
+        assert_eq!(detect_format(b"solidity facet"), MeshFormat::Obj);
+        assert_eq!(detect_format(b"v 0 0 0\n"), MeshFormat::Obj);
+        let mut bin = vec![b's'; 84 + 100];
+        bin[80..84].copy_from_slice(&2u32.to_le_bytes());
+        assert_eq!(detect_format(&bin), MeshFormat::StlBinary);
+        bin.pop();
+        assert_eq!(detect_format(&bin), MeshFormat::Obj);
+    }
+}
