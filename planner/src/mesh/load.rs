@@ -262,6 +262,30 @@ mod tests {
         assert_eq!(r, Ok(3));
     }
 
+    /// The README's facts for the two meshes it calls open are about the file as is: with
+    /// the repeated-index faces kept, they have non-manifold edges and 9 / 3 pieces
+    /// connected through manifold edges (trimesh's face-adjacency components).
+    #[test]
+    fn readme_topology_of_the_files_as_is() {
+        for (name, pieces, dropped) in [("dnaas_gearbox.obj", 9, 16), ("dnaas_mount1.obj", 3, 4)] {
+            let path = format!("{}/../../shared/meshes/{name}", env!("CARGO_MANIFEST_DIR"));
+            let Ok(bytes) = std::fs::read(&path) else {
+                println!("SKIP: ../shared/meshes absent ({name})");
+                return;
+            };
+            let raw = parse_obj(&bytes, 1.0, Limits::default()).unwrap();
+            let (welded, tris) = weld(&raw.positions, &raw.triangles);
+            let stats = edge_stats(&tris);
+            let o = orient(&welded, &tris, &stats);
+            assert!(stats.non_manifold > 0 && stats.boundary == 0, "{name}: {stats:?}");
+            assert_eq!(o.patches, pieces, "{name}");
+            let (kept, n) = drop_degenerate(&welded, &tris);
+            assert_eq!(n, dropped, "{name}");
+            let after = edge_stats(&kept);
+            assert_eq!((after.boundary, after.non_manifold), (0, 0), "{name}");
+        }
+    }
+
     #[test]
     fn detection() {
         assert_eq!(detect_format(b"solid x\n facet normal 0 0 1\n"), MeshFormat::StlAscii);

@@ -174,18 +174,18 @@ fn face<'a>(
             return Err(malformed());
         }
         let count = b.vertex_count();
-        let iv = resolve(parse_index(v, IndexKind::Vertex, at)?, count, IndexKind::Vertex, at)?;
+        let iv = resolve(parse_index(v, t, IndexKind::Vertex, at)?, count, IndexKind::Vertex, at)?;
         if iv as usize >= count {
             ix.fwd_v.note(iv as u64, at);
         }
         if let Some(s) = vt.filter(|s| !s.is_empty()) {
-            let i = resolve(parse_index(s, IndexKind::Texture, at)?, ix.textures, IndexKind::Texture, at)?;
+            let i = resolve(parse_index(s, t, IndexKind::Texture, at)?, ix.textures, IndexKind::Texture, at)?;
             if i as usize >= ix.textures {
                 ix.fwd_vt.note(i as u64, at);
             }
         }
         if let Some(s) = vn {
-            let i = resolve(parse_index(s, IndexKind::Normal, at)?, ix.normals, IndexKind::Normal, at)?;
+            let i = resolve(parse_index(s, t, IndexKind::Normal, at)?, ix.normals, IndexKind::Normal, at)?;
             if i as usize >= ix.normals {
                 ix.fwd_vn.note(i as u64, at);
             }
@@ -195,11 +195,11 @@ fn face<'a>(
     b.push_polygon(corners, at)
 }
 
-/// An optionally signed decimal integer, non-zero.
-fn parse_index(s: &str, kind: IndexKind, at: Location) -> Result<i64, MeshError> {
+/// An optionally signed decimal integer, non-zero; `corner` is the whole token, for errors.
+fn parse_index(s: &str, corner: &str, kind: IndexKind, at: Location) -> Result<i64, MeshError> {
     let digits = s.strip_prefix(['-', '+']).unwrap_or(s);
     if digits.is_empty() || !digits.bytes().all(|c| c.is_ascii_digit()) {
-        return Err(MeshError::MalformedIndex { at, text: excerpt(s) });
+        return Err(MeshError::MalformedIndex { at, text: excerpt(corner) });
     }
     let i = s.parse::<i64>().map_err(|_| MeshError::IndexOverflow { at, kind, text: excerpt(s) })?;
     if i == 0 {
