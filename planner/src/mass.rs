@@ -67,7 +67,13 @@ pub const MIN_OPEN_VOLUME_FRACTION: f64 = 1e-3;
 /// Mass properties of `mesh`; `closed` is [`MeshReport::closed`](crate::mesh::MeshReport).
 pub fn mass_properties(mesh: &Mesh, closed: bool) -> MassProperties {
     let Some((lo, hi)) = mesh.bounds() else {
-        return from_covariance(0.0, Point3::origin(), ComSource::BoundingBoxCentre, Mat3::zeros(), None);
+        return from_covariance(
+            0.0,
+            Point3::origin(),
+            ComSource::BoundingBoxCentre,
+            Mat3::zeros(),
+            None,
+        );
     };
     let r = nalgebra::center(&lo, &hi);
     let mut six_v = 0.0;
@@ -79,7 +85,8 @@ pub fn mass_properties(mesh: &Mesh, closed: bool) -> MassProperties {
         let s = a + b + c;
         six_v += d;
         first += d * s;
-        second += d * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+        second +=
+            d * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
     }
     let sign = if six_v < 0.0 { -1.0 } else { 1.0 };
     let volume = six_v.abs() / 6.0;
@@ -234,9 +241,10 @@ mod tests {
         assert!(close(p.volume, v, 1e-12));
         assert!((p.center_of_mass - Point3::new(10.0, -5.0, 2.0)).norm() < 1e-12);
         assert_eq!(p.com_source, ComSource::Volumetric);
-        let want = [v * (b * b + c * c) / 12.0, v * (a * a + c * c) / 12.0, v * (a * a + b * b) / 12.0];
-        for k in 0..3 {
-            assert!(close(p.inertia[(k, k)], want[k], 1e-12), "{k}: {}", p.inertia);
+        let want =
+            [v * (b * b + c * c) / 12.0, v * (a * a + c * c) / 12.0, v * (a * a + b * b) / 12.0];
+        for (k, w) in want.iter().enumerate() {
+            assert!(close(p.inertia[(k, k)], *w, 1e-12), "{k}: {}", p.inertia);
         }
         assert!((p.inertia - Mat3::from_diagonal(&p.inertia.diagonal())).norm() < 1e-12);
         // Long axis (z, c = 3) first, then y, then x; moments increasing.

@@ -51,7 +51,10 @@ fn a4_relative_vertex_index_before_the_start() {
 #[test]
 fn a4_index_overflowing_every_integer() {
     let e = err(format!("{TRI}f 1 2 99999999999999999999\n").as_bytes());
-    assert!(matches!(e, MeshError::IndexOverflow { at: Location::Line(4), kind: IndexKind::Vertex, .. }));
+    assert!(matches!(
+        e,
+        MeshError::IndexOverflow { at: Location::Line(4), kind: IndexKind::Vertex, .. }
+    ));
     assert!(e.to_string().contains("99999999999999999999"), "{e}");
     // Fits i64 but not u32: out of range, not a wrap-around.
     let e = err(format!("{TRI}f 1 2 4294967297\n").as_bytes());
@@ -77,7 +80,7 @@ fn a4_non_finite_coordinates() {
         let e = obj(&format!("{src}v 1 0 0\nv 0 1 0\nf 1 2 3\n")).unwrap_err();
         match e {
             MeshError::NonFiniteCoordinate { at: Location::Line(1), value } => {
-                assert_eq!(value.to_bits() == bad.to_bits() || (value.is_nan() && bad.is_nan()), true)
+                assert!(value.to_bits() == bad.to_bits() || (value.is_nan() && bad.is_nan()))
             }
             other => panic!("{src}: {other:?}"),
         }
@@ -102,7 +105,10 @@ fn a4_two_vertex_face() {
 
 #[test]
 fn a4_face_with_one_repeated_vertex_and_zero_area_faces() {
-    assert_eq!(err(format!("{TRI}f 1 1 1\n").as_bytes()), MeshError::AllFacesDegenerate { faces: 1 });
+    assert_eq!(
+        err(format!("{TRI}f 1 1 1\n").as_bytes()),
+        MeshError::AllFacesDegenerate { faces: 1 }
+    );
     // Collinear: three distinct vertices, zero area.
     let e = err(b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n");
     assert_eq!(e, MeshError::AllFacesDegenerate { faces: 2 });
@@ -158,7 +164,10 @@ fn face_indices_out_of_range() {
 fn coordinates_beyond_the_limit_after_unit_scaling() {
     let src = "v 0 0 0\nv 2000 0 0\nv 0 1 0\nf 1 2 3\n";
     let e = obj(src).unwrap_err();
-    assert_eq!(e, MeshError::CoordinateOutOfRange { at: Location::Line(2), value: 2000.0, limit: 1000.0 });
+    assert_eq!(
+        e,
+        MeshError::CoordinateOutOfRange { at: Location::Line(2), value: 2000.0, limit: 1000.0 }
+    );
     // In millimetres the same file is 2 m wide: accepted.
     let opts = LoadOptions { units: Units::Mm, ..Default::default() };
     assert!(load(src.as_bytes(), &opts).is_ok());
@@ -167,9 +176,13 @@ fn coordinates_beyond_the_limit_after_unit_scaling() {
 #[test]
 fn explicit_limits_on_bytes_faces_and_vertices() {
     let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
-    let with = |limits: Limits| load(quad.as_bytes(), &LoadOptions { limits, ..Default::default() });
+    let with =
+        |limits: Limits| load(quad.as_bytes(), &LoadOptions { limits, ..Default::default() });
     let d = Limits::default();
-    assert_eq!(with(Limits { max_bytes: 10, ..d }).unwrap_err(), MeshError::TooLarge { bytes: quad.len(), limit: 10 });
+    assert_eq!(
+        with(Limits { max_bytes: 10, ..d }).unwrap_err(),
+        MeshError::TooLarge { bytes: quad.len(), limit: 10 }
+    );
     assert_eq!(
         with(Limits { max_faces: 1, ..d }).unwrap_err(),
         MeshError::TooManyFaces { at: Location::Line(5), limit: 1 }
@@ -184,10 +197,7 @@ fn explicit_limits_on_bytes_faces_and_vertices() {
 #[test]
 fn stl_specific_errors() {
     let opts = LoadOptions { format: Some(MeshFormat::StlBinary), ..Default::default() };
-    assert_eq!(
-        load(b"short", &opts).unwrap_err(),
-        MeshError::StlSize { bytes: 5, declared: None }
-    );
+    assert_eq!(load(b"short", &opts).unwrap_err(), MeshError::StlSize { bytes: 5, declared: None });
     let mut bin = vec![0u8; 84];
     assert_eq!(err(&bin), MeshError::NoFaces { vertices: 0 });
     bin[80] = 1;
@@ -211,7 +221,12 @@ fn in_memory_triangles_are_validated_too() {
     let tri = vec![p(0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
     assert_eq!(
         from_triangles(tri.clone(), vec![[0, 1, 3]], &o).unwrap_err(),
-        MeshError::IndexOutOfRange { at: Location::Face(0), kind: IndexKind::Vertex, index: 3, count: 3 }
+        MeshError::IndexOutOfRange {
+            at: Location::Face(0),
+            kind: IndexKind::Vertex,
+            index: 3,
+            count: 3
+        }
     );
     let mut nan = tri.clone();
     nan[2].z = f64::NAN;
@@ -219,7 +234,10 @@ fn in_memory_triangles_are_validated_too() {
         from_triangles(nan, vec![[0, 1, 2]], &o).unwrap_err(),
         MeshError::NonFiniteCoordinate { at: Location::Vertex(2), .. }
     ));
-    assert_eq!(from_triangles(tri.clone(), vec![], &o).unwrap_err(), MeshError::NoFaces { vertices: 3 });
+    assert_eq!(
+        from_triangles(tri.clone(), vec![], &o).unwrap_err(),
+        MeshError::NoFaces { vertices: 3 }
+    );
     assert_eq!(
         from_triangles(tri, vec![[0, 0, 1]], &o).unwrap_err(),
         MeshError::AllFacesDegenerate { faces: 1 }
@@ -231,7 +249,11 @@ fn open_non_manifold_and_multi_component_meshes_are_accepted_with_warnings() {
     let l = obj(&format!("{TRI}f 1 2 3\n")).unwrap();
     assert!(!l.report.closed);
     assert_eq!(l.report.boundary_edges, 3);
-    assert!(l.report.warnings.iter().any(|w| w.contains("open (3 boundary edges)")), "{:?}", l.report);
+    assert!(
+        l.report.warnings.iter().any(|w| w.contains("open (3 boundary edges)")),
+        "{:?}",
+        l.report
+    );
     // Three fins on one edge.
     let fins = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n";
     let l = obj(fins).unwrap();
@@ -258,10 +280,35 @@ fn absurd_scale_warns_but_loads() {
         m.to_obj()
     };
     let huge = obj(&cube(500.0)).unwrap();
-    assert!(huge.report.warnings.iter().any(|w| w.contains("did you mean --units mm?")), "{:?}", huge.report.warnings);
+    assert!(
+        huge.report.warnings.iter().any(|w| w.contains("did you mean --units mm?")),
+        "{:?}",
+        huge.report.warnings
+    );
     let opts = LoadOptions { units: Units::Mm, ..Default::default() };
     let fine = load(cube(50.0).as_bytes(), &opts).unwrap();
     assert!(fine.report.warnings.is_empty(), "{:?}", fine.report.warnings);
     let tiny = obj(&cube(1e-4)).unwrap();
     assert!(tiny.report.warnings.iter().any(|w| w.contains("under 1 mm")));
+}
+
+#[test]
+fn winding_is_not_propagated_across_non_manifold_edges() {
+    // Two unit boxes touching along one edge (x = 1, y = 1): that edge has four faces. The
+    // second box is wound inward; each box is fixed on its own.
+    let a = planner::shapes::cuboid(1.0, 1.0, 1.0);
+    let mut vertices: Vec<Point3> =
+        a.vertices.iter().map(|p| Point3::new(p.x + 0.5, p.y + 0.5, p.z + 0.5)).collect();
+    vertices.extend(a.vertices.iter().map(|p| Point3::new(p.x + 1.5, p.y + 1.5, p.z + 0.5)));
+    let mut faces = a.faces.clone();
+    faces.extend(a.faces.iter().map(|f| [f[0] + 8, f[2] + 8, f[1] + 8]));
+    let l = from_triangles(vertices, faces, &LoadOptions::default()).unwrap();
+    let r = &l.report;
+    assert_eq!(l.mesh.vertices.len(), 14);
+    assert_eq!((r.non_manifold_edges, r.boundary_edges, r.components), (1, 0, 1));
+    assert!(!r.closed);
+    assert!(r.flipped_inside_out);
+    assert_eq!(r.reoriented_faces, 0);
+    let v = planner::shapes::signed_volume(&l.mesh);
+    assert!((v - 2.0).abs() < 1e-12, "{v}");
 }

@@ -74,7 +74,9 @@ fn re_serialising_the_canonical_mesh_changes_nothing() {
         ("icosphere".into(), icosphere(0.05, 3).to_obj().into_bytes()),
         ("cuboid".into(), cuboid(0.02, 0.04, 0.1).to_obj().into_bytes()),
     ];
-    for name in ["dnaas_vase.obj", "dnaas_endstop_holder.obj", "dnaas_gearbox.obj", "trimesh_box.obj"] {
+    for name in
+        ["dnaas_vase.obj", "dnaas_endstop_holder.obj", "dnaas_gearbox.obj", "trimesh_box.obj"]
+    {
         match std::fs::read(format!("{dir}{name}")) {
             Ok(b) => inputs.push((name.into(), b)),
             Err(_) => println!("SKIP: ../shared/meshes absent ({name})"),
@@ -105,7 +107,10 @@ fn vertex_record_order_and_unused_vertices_do_not_change_the_hash() {
     for v in canonical.vertices.iter().rev() {
         s += &format!("v {} {} {}\n", v.x, v.y, v.z);
     }
-    s += &format!("v {} {} {}\n", canonical.vertices[0].x, canonical.vertices[0].y, canonical.vertices[0].z);
+    s += &format!(
+        "v {} {} {}\n",
+        canonical.vertices[0].x, canonical.vertices[0].y, canonical.vertices[0].z
+    );
     for f in &canonical.faces {
         // record of vertex i is at line 2 + (n - 1 - i), i.e. index n + 1 - i
         let idx = |i: u32| n + 1 - i as usize;
@@ -127,7 +132,10 @@ fn the_hash_is_pinned() {
     assert_eq!(h.to_string().parse::<MeshHash>().unwrap(), h);
     // The canonical form of the same box (vertices renumbered by first use).
     let canonical = load_default(raw.to_obj().as_bytes()).mesh.hash();
-    assert_eq!(canonical.to_string(), "fc8d93e8fc44e26f6c07033fd117d1dfedd7d7b03b3b8be14307129e095883da");
+    assert_eq!(
+        canonical.to_string(),
+        "fc8d93e8fc44e26f6c07033fd117d1dfedd7d7b03b3b8be14307129e095883da"
+    );
 }
 
 #[test]

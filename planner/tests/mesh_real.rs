@@ -74,9 +74,18 @@ fn every_mesh_matches_its_readme_facts() {
             _ => 0,
         };
         assert_eq!(r.dropped_faces, dropped, "{name}: dropped faces");
-        let got = (l.mesh.vertices.len(), l.mesh.faces.len(), r.closed, r.components, r.flipped_inside_out);
+        let got = (
+            l.mesh.vertices.len(),
+            l.mesh.faces.len(),
+            r.closed,
+            r.components,
+            r.flipped_inside_out,
+        );
         if got != (verts, faces, closed, components, inward) {
-            bad.push(format!("{name}: got {got:?}, want {:?}", (verts, faces, closed, components, inward)));
+            bad.push(format!(
+                "{name}: got {got:?}, want {:?}",
+                (verts, faces, closed, components, inward)
+            ));
         }
         let vol = planner::shapes::signed_volume(&l.mesh);
         assert!(vol > 0.0, "{name}: signed volume {vol} after repair");
@@ -95,12 +104,8 @@ fn vase_has_its_inconsistent_faces_reoriented() {
     assert!(!l.report.flipped_inside_out);
     assert!(l.report.warnings.iter().any(|w| w.contains("inconsistent winding")));
     // After repair every manifold edge is traversed in opposite directions by its two faces.
-    let mut directed: Vec<(u32, u32)> = l
-        .mesh
-        .faces
-        .iter()
-        .flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)])
-        .collect();
+    let mut directed: Vec<(u32, u32)> =
+        l.mesh.faces.iter().flat_map(|&[a, b, c]| [(a, b), (b, c), (c, a)]).collect();
     directed.sort_unstable();
     assert!(directed.windows(2).all(|w| w[0] != w[1]), "a directed edge appears twice");
 }
@@ -136,9 +141,15 @@ fn meshpy_tetrahedron_oracles() {
     let c = m.center_of_mass.coords;
     let about_origin = m.covariance() + m.volume * c * c.transpose();
     let oracle = Mat3::new(
-        1.0 / 30.0, 0.0, 0.0, //
-        0.0, 1.0 / 30.0, 1.0 / 60.0, //
-        0.0, 1.0 / 60.0, 1.0 / 30.0,
+        1.0 / 30.0,
+        0.0,
+        0.0, //
+        0.0,
+        1.0 / 30.0,
+        1.0 / 60.0, //
+        0.0,
+        1.0 / 60.0,
+        1.0 / 30.0,
     );
     assert!((about_origin - oracle).norm() < 1e-15, "{about_origin}");
 }

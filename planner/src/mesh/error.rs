@@ -224,7 +224,9 @@ pub enum MeshError {
 /// The second half of the [`MeshError::StlSize`] message.
 fn stl_declared(declared: &Option<u32>) -> String {
     match declared {
-        Some(n) => format!("its header declares {n} facets, which take {} bytes", 84 + 50 * *n as u64),
+        Some(n) => {
+            format!("its header declares {n} facets, which take {} bytes", 84 + 50 * *n as u64)
+        }
         None => "shorter than the 84-byte header".to_string(),
     }
 }

@@ -127,10 +127,16 @@ mod tests {
         assert!(matches!(upper.parse::<MeshHash>(), Err(MeshHashParseError::Digit { .. })));
         let mut bad = s.clone();
         bad.replace_range(10..11, "g");
-        assert_eq!(bad.parse::<MeshHash>(), Err(MeshHashParseError::Digit { position: 10, ch: 'g' }));
+        assert_eq!(
+            bad.parse::<MeshHash>(),
+            Err(MeshHashParseError::Digit { position: 10, ch: 'g' })
+        );
         let long = format!("{s}0");
         assert_eq!(long.parse::<MeshHash>(), Err(MeshHashParseError::Length { len: 65 }));
         let multibyte = format!("{}é", &s[..63]);
-        assert!(matches!(multibyte.parse::<MeshHash>(), Err(MeshHashParseError::Digit { position: 63, .. })));
+        assert!(matches!(
+            multibyte.parse::<MeshHash>(),
+            Err(MeshHashParseError::Digit { position: 63, .. })
+        ));
     }
 }

@@ -62,8 +62,7 @@ pub fn detect_format(bytes: &[u8]) -> MeshFormat {
     let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let start = body.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(body.len());
     let head = &body[start..];
-    let solid = head.starts_with(b"solid")
-        && head.get(5).is_none_or(|b| b.is_ascii_whitespace());
+    let solid = head.starts_with(b"solid") && head.get(5).is_none_or(|b| b.is_ascii_whitespace());
     if solid && head.windows(5).any(|w| w == b"facet") {
         MeshFormat::StlAscii
     } else {
@@ -97,9 +96,11 @@ pub fn from_triangles(
 ) -> Result<LoadedMesh, MeshError> {
     guarded(|| {
         let limits = &opts.limits;
-        if vertices.len() > limits.max_vertices {
-            let at = Location::Vertex(limits.max_vertices);
-            return Err(MeshError::TooManyVertices { at, limit: limits.max_vertices });
+        // Indices are u32: never more vertices than that, whatever the limit says.
+        let max_vertices = limits.max_vertices.min(u32::MAX as usize - 1);
+        if vertices.len() > max_vertices {
+            let at = Location::Vertex(max_vertices);
+            return Err(MeshError::TooManyVertices { at, limit: max_vertices });
         }
         if faces.len() > limits.max_faces {
             let at = Location::Face(limits.max_faces);
@@ -155,8 +156,11 @@ fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
     }
     let stats = edge_stats(&tris);
     let o = orient(&welded, &tris, &stats);
-    let tris: Vec<[u32; 3]> =
-        tris.iter().zip(&o.flip).map(|(&[a, b, c], &f)| if f { [a, c, b] } else { [a, b, c] }).collect();
+    let tris: Vec<[u32; 3]> = tris
+        .iter()
+        .zip(&o.flip)
+        .map(|(&[a, b, c], &f)| if f { [a, c, b] } else { [a, b, c] })
+        .collect();
     let (vertices, faces) = renumber_by_first_use(&welded, &tris);
     let mesh = Mesh { vertices, faces };
     let components = vertex_components(mesh.vertices.len(), &mesh.faces);
@@ -164,7 +168,8 @@ fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
 
     let mut warnings = raw.warnings;
     if dropped > 0 {
-        warnings.push(format!("dropped {dropped} degenerate face(s) (repeated vertices or zero area)"));
+        warnings
+            .push(format!("dropped {dropped} degenerate face(s) (repeated vertices or zero area)"));
     }
     let unused = welded.len() - mesh.vertices.len();
     if unused > 0 {

@@ -139,7 +139,8 @@ impl Default for Limits {
 /// What the loader found and repaired. Warnings are user-facing sentences.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct MeshReport {
-    /// Every edge is shared by exactly two faces (watertight, manifold).
+    /// Every edge is shared by exactly two faces (watertight, manifold) and the winding is
+    /// consistent (orientable), after degenerate faces were dropped.
     pub closed: bool,
     /// Edges used by exactly one face.
     pub boundary_edges: usize,
@@ -151,9 +152,12 @@ pub struct MeshReport {
     pub welded_vertices: usize,
     /// Faces dropped because they had fewer than 3 distinct vertices or zero area.
     pub dropped_faces: usize,
-    /// Faces whose winding was flipped to agree with their neighbours.
+    /// Faces whose winding disagreed with the majority of their piece (faces connected
+    /// through manifold edges) and was flipped to agree with their neighbours. A whole-piece
+    /// inside-out flip is not counted here.
     pub reoriented_faces: usize,
-    /// The whole mesh was flipped because it was wound inward (negative signed volume).
+    /// The whole mesh (or at least one piece of it) was wound inward by majority (negative
+    /// signed volume) and was flipped.
     pub flipped_inside_out: bool,
     /// Human-readable warnings (open mesh, non-manifold edges, several components...).
     pub warnings: Vec<String>,

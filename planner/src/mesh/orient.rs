@@ -53,7 +53,11 @@ struct Patch {
 }
 
 /// Chooses a winding for every face (see the module doc).
-pub(crate) fn orient(positions: &[Point3], triangles: &[[u32; 3]], stats: &EdgeStats) -> Orientation {
+pub(crate) fn orient(
+    positions: &[Point3],
+    triangles: &[[u32; 3]],
+    stats: &EdgeStats,
+) -> Orientation {
     let n = triangles.len();
     // Compressed adjacency through manifold edges, neighbours ascending by face index.
     let mut offsets = vec![0usize; n + 1];
@@ -100,7 +104,15 @@ pub(crate) fn orient(positions: &[Point3], triangles: &[[u32; 3]], stats: &EdgeS
             }
         }
         let o = Point3::origin();
-        let p = Patch { seed: seed as u32, start, end: order.len(), closed: true, lo: o, hi: o, volume: 0.0 };
+        let p = Patch {
+            seed: seed as u32,
+            start,
+            end: order.len(),
+            closed: true,
+            lo: o,
+            hi: o,
+            volume: 0.0,
+        };
         patches.push(p);
     }
 
@@ -138,7 +150,7 @@ pub(crate) fn orient(positions: &[Point3], triangles: &[[u32; 3]], stats: &EdgeS
     let depth = nesting_depths(positions, triangles, &patches, &order, &parity, &mut out);
     out.flip = vec![false; n];
     for (k, patch) in patches.iter().enumerate() {
-        let want_positive = depth[k] % 2 == 0;
+        let want_positive = depth[k] & 1 == 0;
         if !want_positive && patch.closed {
             out.cavities += 1;
         }

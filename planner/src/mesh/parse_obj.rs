@@ -15,10 +15,41 @@ use super::text::{as_text, tokens};
 
 /// OBJ statements that carry nothing we use; skipped silently.
 const IGNORED: &[&str] = &[
-    "vp", "mtllib", "usemtl", "o", "g", "s", "l", "p", "cstype", "deg", "bmat", "step", "curv",
-    "curv2", "surf", "parm", "trim", "hole", "scrv", "sp", "end", "con", "mg", "lod", "maplib",
-    "usemap", "c_interp", "d_interp", "bevel", "shadow_obj", "trace_obj", "ctech", "stech",
-    "call", "csh",
+    "vp",
+    "mtllib",
+    "usemtl",
+    "o",
+    "g",
+    "s",
+    "l",
+    "p",
+    "cstype",
+    "deg",
+    "bmat",
+    "step",
+    "curv",
+    "curv2",
+    "surf",
+    "parm",
+    "trim",
+    "hole",
+    "scrv",
+    "sp",
+    "end",
+    "con",
+    "mg",
+    "lod",
+    "maplib",
+    "usemap",
+    "c_interp",
+    "d_interp",
+    "bevel",
+    "shadow_obj",
+    "trace_obj",
+    "ctech",
+    "stech",
+    "call",
+    "csh",
 ];
 
 /// The largest positive (forward-capable) index seen for one kind, checked at the end.
@@ -113,10 +144,8 @@ pub(crate) fn parse_obj(bytes: &[u8], scale: f64, limits: Limits) -> Result<RawM
     ix.fwd_v.check(IndexKind::Vertex, b.vertex_count())?;
     ix.fwd_vt.check(IndexKind::Texture, ix.textures)?;
     ix.fwd_vn.check(IndexKind::Normal, ix.normals)?;
-    if b.vertex_count() == 0 && b.triangle_count() == 0 {
-        if let Some((at, keyword)) = unknown {
-            return Err(MeshError::UnknownFormat { at, keyword });
-        }
+    if let (Some((at, keyword)), 0, 0) = (&unknown, b.vertex_count(), b.triangle_count()) {
+        return Err(MeshError::UnknownFormat { at: *at, keyword: keyword.clone() });
     }
     if b.triangle_count() == 0 {
         return Err(MeshError::NoFaces { vertices: b.vertex_count() });
@@ -179,13 +208,23 @@ fn face<'a>(
             ix.fwd_v.note(iv as u64, at);
         }
         if let Some(s) = vt.filter(|s| !s.is_empty()) {
-            let i = resolve(parse_index(s, t, IndexKind::Texture, at)?, ix.textures, IndexKind::Texture, at)?;
+            let i = resolve(
+                parse_index(s, t, IndexKind::Texture, at)?,
+                ix.textures,
+                IndexKind::Texture,
+                at,
+            )?;
             if i as usize >= ix.textures {
                 ix.fwd_vt.note(i as u64, at);
             }
         }
         if let Some(s) = vn {
-            let i = resolve(parse_index(s, t, IndexKind::Normal, at)?, ix.normals, IndexKind::Normal, at)?;
+            let i = resolve(
+                parse_index(s, t, IndexKind::Normal, at)?,
+                ix.normals,
+                IndexKind::Normal,
+                at,
+            )?;
             if i as usize >= ix.normals {
                 ix.fwd_vn.note(i as u64, at);
             }
@@ -201,7 +240,8 @@ fn parse_index(s: &str, corner: &str, kind: IndexKind, at: Location) -> Result<i
     if digits.is_empty() || !digits.bytes().all(|c| c.is_ascii_digit()) {
         return Err(MeshError::MalformedIndex { at, text: excerpt(corner) });
     }
-    let i = s.parse::<i64>().map_err(|_| MeshError::IndexOverflow { at, kind, text: excerpt(s) })?;
+    let i =
+        s.parse::<i64>().map_err(|_| MeshError::IndexOverflow { at, kind, text: excerpt(s) })?;
     if i == 0 {
         return Err(MeshError::ZeroIndex { at, kind });
     }
@@ -243,7 +283,8 @@ mod tests {
 
     #[test]
     fn continuation_comments_and_crlf() {
-        let r = parse("v 0 0 0 # origin\r\nv 1 \\\r\n 0 0\r\nv 0 1 0\t \r\nf 1 2 \\\n 3\r\n").unwrap();
+        let r =
+            parse("v 0 0 0 # origin\r\nv 1 \\\r\n 0 0\r\nv 0 1 0\t \r\nf 1 2 \\\n 3\r\n").unwrap();
         assert_eq!(r.positions[1], crate::math::Point3::new(1.0, 0.0, 0.0));
         assert_eq!(r.triangles, vec![[0, 1, 2]]);
     }

@@ -28,14 +28,18 @@ pub(crate) fn parse_stl_binary(
     scale: f64,
     limits: Limits,
 ) -> Result<RawMesh, MeshError> {
-    let declared = bytes.get(80..STL_HEADER).and_then(|h| h.try_into().ok()).map(u32::from_le_bytes);
+    let declared =
+        bytes.get(80..STL_HEADER).and_then(|h| h.try_into().ok()).map(u32::from_le_bytes);
     let n = binary_stl_facets(bytes).ok_or(MeshError::StlSize { bytes: bytes.len(), declared })?;
     let n = n as usize;
     if n == 0 {
         return Err(MeshError::NoFaces { vertices: 0 });
     }
     if n > limits.max_faces {
-        return Err(MeshError::TooManyFaces { at: Location::Facet(limits.max_faces), limit: limits.max_faces });
+        return Err(MeshError::TooManyFaces {
+            at: Location::Facet(limits.max_faces),
+            limit: limits.max_faces,
+        });
     }
     let mut b = RawBuilder::new(scale, limits);
     for (i, rec) in bytes[STL_HEADER..].chunks_exact(STL_FACET).enumerate() {

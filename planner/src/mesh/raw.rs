@@ -2,8 +2,8 @@
 //! [`RawBuilder`], which scales to metres and enforces the coordinate and count limits as
 //! records arrive, so every refusal names the line (or facet) it came from.
 
-use super::error::{Location, MeshError};
 use super::Limits;
+use super::error::{Location, MeshError};
 use crate::math::Point3;
 
 /// Vertex positions (metres) and triangles straight from a file or a caller.
@@ -96,8 +96,7 @@ pub(crate) fn scale_coordinates(
             return Err(MeshError::NonFiniteCoordinate { at, value: v });
         }
         let s = v * scale;
-        // `!(a <= b)` also refuses a NaN limit.
-        if !(s.abs() <= max) {
+        if s.is_nan() || max.is_nan() || s.abs() > max {
             return Err(MeshError::CoordinateOutOfRange { at, value: s, limit: max });
         }
         *o = s + 0.0; // -0.0 + 0.0 == +0.0

@@ -6,11 +6,12 @@ use super::error::MeshError;
 
 /// The input as text: UTF-8 without control bytes other than tab, LF, VT, FF and CR.
 /// A leading UTF-8 byte-order mark is skipped.
-pub(crate) fn as_text(bytes: &[u8]) -> Result<&str, MeshError> {
-    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+pub(crate) fn as_text(file: &[u8]) -> Result<&str, MeshError> {
+    let bytes = file.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(file);
+    let bom = file.len() - bytes.len();
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let offset = e.valid_up_to();
-        MeshError::NotUtf8 { line: line_of(bytes, offset), offset }
+        MeshError::NotUtf8 { line: line_of(bytes, offset), offset: offset + bom }
     })?;
     if let Some(pos) = bytes.iter().position(|&b| is_control(b)) {
         return Err(MeshError::BinaryGarbage { line: line_of(bytes, pos), byte: bytes[pos] });
@@ -47,11 +48,9 @@ mod tests {
     #[test]
     fn reports_the_line_of_invalid_utf8_and_control_bytes() {
         assert_eq!(as_text(b"v 1 2 3\n\xff"), Err(MeshError::NotUtf8 { line: 2, offset: 8 }));
-        assert_eq!(
-            as_text(b"v 1\n\nf\x00"),
-            Err(MeshError::BinaryGarbage { line: 3, byte: 0 })
-        );
+        assert_eq!(as_text(b"v 1\n\nf\x00"), Err(MeshError::BinaryGarbage { line: 3, byte: 0 }));
         assert_eq!(as_text(b"\xEF\xBB\xBFv 1 2 3\r\n"), Ok("v 1 2 3\r\n"));
+        assert_eq!(as_text(b"\xEF\xBB\xBF\xC0"), Err(MeshError::NotUtf8 { line: 1, offset: 3 }));
         assert_eq!(tokens(" a\tb\x0bc  ").collect::<Vec<_>>(), ["a", "b", "c"]);
         // NBSP is not a separator: it stays inside the token, sliced at ASCII boundaries.
         assert_eq!(tokens("\u{a0}o").collect::<Vec<_>>(), ["\u{a0}o"]);

@@ -39,14 +39,13 @@ pub(crate) fn edge_stats(triangles: &[[u32; 3]]) -> EdgeStats {
         }
     }
     edges.sort_unstable();
-    let mut stats = EdgeStats { touches_defect: vec![false; triangles.len()], ..Default::default() };
+    let mut stats =
+        EdgeStats { touches_defect: vec![false; triangles.len()], ..Default::default() };
     for group in edges.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
         match group {
-            [(_, _, f, df), (_, _, g, dg)] if f != g => stats.pairs.push(FacePair {
-                f: *f,
-                g: *g,
-                same_direction: df == dg,
-            }),
+            [(_, _, f, df), (_, _, g, dg)] if f != g => {
+                stats.pairs.push(FacePair { f: *f, g: *g, same_direction: df == dg })
+            }
             _ => {
                 if group.len() == 1 {
                     stats.boundary += 1;

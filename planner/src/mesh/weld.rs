@@ -39,7 +39,10 @@ pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>
 /// Keeps the faces with three distinct vertices and an area of at least
 /// [`RELATIVE_AREA_EPS`] times the squared diagonal of the referenced vertices' bounding box.
 /// Returns the kept faces and the number dropped.
-pub(crate) fn drop_degenerate(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<[u32; 3]>, usize) {
+pub(crate) fn drop_degenerate(
+    positions: &[Point3],
+    triangles: &[[u32; 3]],
+) -> (Vec<[u32; 3]>, usize) {
     let distinct: Vec<[u32; 3]> =
         triangles.iter().copied().filter(|&[a, b, c]| a != b && b != c && a != c).collect();
     let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
@@ -56,7 +59,8 @@ pub(crate) fn drop_degenerate(positions: &[Point3], triangles: &[[u32; 3]]) -> (
     let kept: Vec<[u32; 3]> = distinct
         .into_iter()
         .filter(|&[a, b, c]| {
-            let (pa, pb, pc) = (positions[a as usize], positions[b as usize], positions[c as usize]);
+            let (pa, pb, pc) =
+                (positions[a as usize], positions[b as usize], positions[c as usize]);
             let area = 0.5 * (pb - pa).cross(&(pc - pa)).norm();
             area > 0.0 && area >= min_area
         })

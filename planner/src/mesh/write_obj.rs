@@ -11,7 +11,12 @@ impl Mesh {
     pub fn to_obj(&self) -> String {
         let mut s = String::with_capacity(self.vertices.len() * 40 + self.faces.len() * 24 + 64);
         // Writing into a String cannot fail.
-        let _ = writeln!(s, "# dnaas mesh: {} vertices, {} faces", self.vertices.len(), self.faces.len());
+        let _ = writeln!(
+            s,
+            "# dnaas mesh: {} vertices, {} faces",
+            self.vertices.len(),
+            self.faces.len()
+        );
         for v in &self.vertices {
             let _ = writeln!(s, "v {} {} {}", v.x, v.y, v.z);
         }
@@ -44,8 +49,10 @@ mod tests {
             .flat_map(|l| l.split(' ').map(|t| t.parse::<f64>().unwrap()))
             .collect();
         let orig: Vec<f64> = m.vertices.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
-        assert_eq!(parsed.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                   orig.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(
+            parsed.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            orig.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
         assert!(text.ends_with("f 1 2 3\n"));
     }
 }
