@@ -14,8 +14,10 @@
 //! - [`params`]: request parameters and per-profile settings.
 //! - [`object`]: the mesh indexed for ray casts and collision (parry3d BVH).
 //! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
+//! - [`collision`]: gripper vs object and table along the approach; crane grasps.
 #![warn(missing_docs)]
 
+pub mod collision;
 pub mod grasp;
 pub mod gripper;
 pub mod math;
