@@ -314,3 +314,69 @@ proptest! {
         }
     }
 }
+
+/// parry's own convex-vs-TriMesh test on the swept hull of each part (hull of the part's
+/// corners at `s = 0` and `s = D`) is an independent oracle for the surface test. Where
+/// parry sees no contact but we collide, the gripper must be buried (checked exactly: the
+/// objects are boxes, whose inside is a coordinate test).
+#[test]
+fn exact_sweep_agrees_with_parry_convex_hulls() {
+    use parry3d::math::Isometry;
+    use parry3d::query::intersection_test;
+    use parry3d::shape::ConvexPolyhedron;
+    use planner::grasp::grasp_rotation;
+    use planner::math::to_parry_point;
+
+    let g = gripper(0.05);
+    let s = exact();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let (mut hits, mut frees, mut buried) = (0, 0, 0);
+    for half in [Vec3::new(0.01, 0.02, 0.05), Vec3::new(0.04, 0.03, 0.02)] {
+        let obj = model(&subdivide(&cuboid(2.0 * half.x, 2.0 * half.y, 2.0 * half.z)));
+        for _ in 0..150 {
+            let c = Point3::new(
+                rng.random_range(-0.06..0.06),
+                rng.random_range(-0.06..0.06),
+                rng.random_range(-0.06..0.06),
+            );
+            let axis = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize();
+            let theta = rng.random_range(0.0..TAU);
+            let r = grasp_rotation(&axis, theta);
+            let x = r.column(0).into_owned();
+            let parry_hit = g.parts().iter().any(|part| {
+                let pts: Vec<_> = part
+                    .vertices()
+                    .iter()
+                    .flat_map(|v| {
+                        let p = c + r * v.coords;
+                        [to_parry_point(&p), to_parry_point(&(p - x * s.approach_distance))]
+                    })
+                    .collect();
+                let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
+                let id = Isometry::identity();
+                intersection_test(&id, &hull, &id, obj.trimesh()).unwrap()
+            });
+            let free = approach_is_free(&obj, &g, &c, &axis, theta, &s);
+            if parry_hit {
+                hits += 1;
+                assert!(!free, "parry sees a contact we missed: c {c:?} axis {axis:?} θ {theta}");
+            } else if !free {
+                // Buried: every corner of the gripper lies inside the box.
+                let inside = g.parts().iter().flat_map(|p| p.vertices()).all(|v| {
+                    let p = c + r * v.coords;
+                    p.x.abs() < half.x && p.y.abs() < half.y && p.z.abs() < half.z
+                });
+                assert!(inside, "we collide where parry does not: c {c:?} axis {axis:?}");
+                buried += 1;
+            } else {
+                frees += 1;
+            }
+        }
+    }
+    assert!(hits > 50 && frees > 50, "{hits} hits, {frees} free, {buried} buried");
+}

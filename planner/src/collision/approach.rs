@@ -1,5 +1,5 @@
 //! The open gripper along its approach path against the object (and optionally a table):
-//! broad phase on the object's BVH, the exact narrow phase of [`super::sweep`], and a
+//! broad phase on the object's BVH, the exact narrow phase of `sweep`, and a
 //! containment probe for parts that lie wholly inside a closed object.
 //!
 //! The pose at approach offset `s` is the grasp pose translated by `−s·x(θ)`. `Exact` checks
@@ -153,6 +153,20 @@ impl<'a> Checker<'a> {
         theta: f64,
         table: Option<&TablePlane>,
     ) -> bool {
+        self.is_free_hinted(center, axis, theta, table, &mut None)
+    }
+
+    /// [`Checker::is_free`], testing the triangle `hint` first and leaving in it the triangle
+    /// that collided. Neighbouring angles of one grasp tend to hit the same triangle, so a
+    /// sweep over angles mostly skips the BVH; the answer never depends on the hint.
+    pub(crate) fn is_free_hinted(
+        &self,
+        center: &Point3,
+        axis: &Vec3,
+        theta: f64,
+        table: Option<&TablePlane>,
+        hint: &mut Option<u32>,
+    ) -> bool {
         let r = grasp_rotation(axis, theta);
         let frame = Frame {
             c: *center,
@@ -163,7 +177,13 @@ impl<'a> Checker<'a> {
         if table.is_some_and(|t| self.hits_table(&frame, t)) {
             return false;
         }
-        if self.hits_surface(&frame) {
+        let mesh = self.object.trimesh();
+        let hinted = hint.filter(|&t| (t as usize) < mesh.indices().len());
+        if hinted.is_some_and(|t| self.triangle_hits(&frame, mesh.triangle(t))) {
+            return false;
+        }
+        if let Some(t) = self.surface_hit(&frame) {
+            *hint = Some(t);
             return false;
         }
         !self.inside(&frame)
@@ -184,7 +204,13 @@ impl<'a> Checker<'a> {
     }
 
     /// Does any checked pose of any part meet a triangle of the object?
+    #[cfg(test)]
     fn hits_surface(&self, f: &Frame) -> bool {
+        self.surface_hit(f).is_some()
+    }
+
+    /// A triangle of the object that some checked pose of some part meets, if any.
+    fn surface_hit(&self, f: &Frame) -> Option<u32> {
         let mesh = self.object.trimesh();
         let h = self.half_height;
         // Object-frame box around the union of the swept parts (an oriented box).
@@ -198,10 +224,10 @@ impl<'a> Checker<'a> {
         let aabb = mesh.local_aabb();
         for i in 0..3 {
             if (aabb.mins[i] as f64) > oc[i] + oe[i] || (aabb.maxs[i] as f64) < oc[i] - oe[i] {
-                return false;
+                return None;
             }
         }
-        let mut hit = false;
+        let mut hit = None;
         mesh.bvh().traverse(|node| {
             let (mn, mx) = (node.mins(), node.maxs());
             let lo = [mn.x as f64, mn.y as f64, mn.z as f64];
@@ -235,7 +261,7 @@ impl<'a> Checker<'a> {
                 return TraversalAction::Continue;
             };
             if self.triangle_hits(f, mesh.triangle(tri)) {
-                hit = true;
+                hit = Some(tri);
                 return TraversalAction::EarlyExit;
             }
             TraversalAction::Prune
@@ -361,9 +387,10 @@ pub fn first_free_angle(
 ) -> Option<f64> {
     let checker = Checker::new(object, gripper, settings);
     let n = settings.approach_angles;
+    let mut hint = None;
     (0..n)
         .map(|k| std::f64::consts::TAU * k as f64 / n as f64)
-        .find(|&theta| checker.is_free(center, axis, theta, None))
+        .find(|&theta| checker.is_free_hinted(center, axis, theta, None, &mut hint))
 }
 
 #[cfg(test)]

@@ -45,11 +45,12 @@ pub fn crane_angle(
     }
     let aligned = table_aligned_angle(axis, &table.up, settings.crane_alignment_steps)?;
     let checker = Checker::new(object, gripper, settings);
+    let mut hint = None;
     settings
         .crane_offsets
         .iter()
         .map(|phi| (aligned + phi).rem_euclid(std::f64::consts::TAU))
-        .find(|&theta| checker.is_free(center, axis, theta, Some(table)))
+        .find(|&theta| checker.is_free_hinted(center, axis, theta, Some(table), &mut hint))
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! against the object, the table of a stable pose, and crane grasps per stable pose.
 //!
 //! - [`approach`]: [`approach_is_free`], [`first_free_angle`] and the checker behind them.
-//! - [`sweep`]: the exact narrow phase (contact offsets of a part against one triangle).
+//! - `sweep` (private): the exact narrow phase (contact offsets of a part against one triangle).
 //! - [`table`]: [`TablePlane`], a stable pose's table as a half-space.
 //! - [`crane`]: [`crane_angle`], the crane grasp of a stable pose.
 
