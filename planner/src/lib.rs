@@ -14,13 +14,17 @@
 //! - [`params`]: request parameters and per-profile settings.
 //! - [`object`]: the mesh indexed for ray casts and collision (parry3d BVH).
 //! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
+//! - [`hull3`]: robust f64 3-D convex hull (quickhull, coplanar faces merged, triangulated).
+//! - [`stable_pose`]: stable resting poses on a table and their probabilities (both profiles).
 #![warn(missing_docs)]
 
 pub mod grasp;
 pub mod gripper;
+pub mod hull3;
 pub mod math;
 pub mod mesh;
 pub mod object;
 pub mod params;
 pub mod seed;
 pub mod shapes;
+pub mod stable_pose;

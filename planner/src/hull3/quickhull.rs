@@ -1,0 +1,577 @@
+//! The quickhull engine behind [`crate::hull3::convex_hull`]: a half-edge polyhedron with
+//! polygonal faces, grown one farthest point at a time.
+//!
+//! Robustness comes from one distance tolerance `tol` (relative to the coordinate magnitude)
+//! used everywhere: a point is outside a face only when farther than `tol` from its plane, and
+//! after each step the new faces are merged with any neighbour that is coplanar or concave
+//! within `tol` (first judged against the larger face's plane, then against either plane).
+//! Coplanar input therefore produces one polygonal face, never slivers, and the faces stay
+//! convex. Merging can leave a vertex shared by only two faces; such vertices are removed as
+//! the merge goes (a triangle that would degenerate is absorbed). Triangulation happens in the
+//! caller, from the polygons returned by [`Builder::polygons`].
+
+use crate::math::{Point3, Vec3};
+
+/// Index of "no element".
+const NONE: u32 = u32::MAX;
+
+#[derive(Debug, Clone, Copy)]
+struct HalfEdge {
+    /// Index of the point this edge points to.
+    head: u32,
+    next: u32,
+    prev: u32,
+    twin: u32,
+    face: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mark {
+    Live,
+    /// Live, but found non-convex against a smaller neighbour: merged in the second pass.
+    NonConvex,
+    Deleted,
+}
+
+#[derive(Debug, Clone)]
+struct Face {
+    edge: u32,
+    normal: Vec3,
+    offset: f64,
+    centroid: Point3,
+    area: f64,
+    vertex_count: u32,
+    mark: Mark,
+    /// Points farther than `tol` above this face that no other face has claimed.
+    outside: Vec<u32>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MergeRule {
+    /// Merge when the neighbour is coplanar/concave as judged by the larger face's plane.
+    WrtLarger,
+    /// Merge when either plane says coplanar/concave.
+    NonConvex,
+}
+
+/// Internal consistency failure (the half-edge structure no longer describes a polyhedron).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Broken(pub(crate) &'static str);
+
+/// The growing hull.
+pub(crate) struct Builder<'a> {
+    pts: &'a [Point3],
+    tol: f64,
+    edges: Vec<HalfEdge>,
+    faces: Vec<Face>,
+    /// Faces that received outside points (may contain stale entries).
+    pending: Vec<u32>,
+    unclaimed: Vec<u32>,
+    horizon: Vec<u32>,
+    new_faces: Vec<u32>,
+    discarded: Vec<u32>,
+}
+
+impl<'a> Builder<'a> {
+    /// Starts from the tetrahedron `simplex` (four affinely independent point indices) and
+    /// assigns every other point to the face it is farthest above.
+    pub(crate) fn new(pts: &'a [Point3], tol: f64, simplex: [u32; 4]) -> Builder<'a> {
+        let mut b = Builder {
+            pts,
+            tol,
+            edges: Vec::with_capacity(pts.len() * 6),
+            faces: Vec::with_capacity(pts.len() * 2),
+            pending: Vec::new(),
+            unclaimed: Vec::new(),
+            horizon: Vec::new(),
+            new_faces: Vec::new(),
+            discarded: Vec::new(),
+        };
+        let [a, c, d, e] = simplex;
+        let n = (pts[c as usize] - pts[a as usize]).cross(&(pts[d as usize] - pts[a as usize]));
+        // Orient (a, c, d) so that `e` lies below it.
+        let tris = if n.dot(&(pts[e as usize] - pts[a as usize])) < 0.0 {
+            [[a, c, d], [e, d, c], [e, a, d], [e, c, a]]
+        } else {
+            [[a, d, c], [e, c, d], [e, d, a], [e, a, c]]
+        };
+        for t in tris {
+            b.add_triangle(t[0], t[1], t[2]);
+        }
+        // Pair the 12 half-edges.
+        for h in 0..b.edges.len() {
+            let (t, hd) = (b.tail(h as u32), b.edges[h].head);
+            if let Some(g) = (0..b.edges.len()).find(|&g| b.tail(g as u32) == hd && b.edges[g].head == t)
+            {
+                b.edges[h].twin = g as u32;
+            }
+        }
+        for i in 0..pts.len() as u32 {
+            if simplex.contains(&i) {
+                continue;
+            }
+            let mut best = tol;
+            let mut best_face = NONE;
+            for f in 0..4u32 {
+                let dist = b.distance(f, i);
+                if dist > best {
+                    best = dist;
+                    best_face = f;
+                }
+            }
+            if best_face != NONE {
+                b.faces[best_face as usize].outside.push(i);
+            }
+        }
+        b.pending.extend(0..4u32);
+        b
+    }
+
+    #[inline]
+    fn tail(&self, h: u32) -> u32 {
+        self.edges[self.edges[h as usize].prev as usize].head
+    }
+
+    #[inline]
+    fn next(&self, h: u32) -> u32 {
+        self.edges[h as usize].next
+    }
+
+    #[inline]
+    fn prev(&self, h: u32) -> u32 {
+        self.edges[h as usize].prev
+    }
+
+    #[inline]
+    fn twin(&self, h: u32) -> u32 {
+        self.edges[h as usize].twin
+    }
+
+    #[inline]
+    fn opposite_face(&self, h: u32) -> u32 {
+        self.edges[self.twin(h) as usize].face
+    }
+
+    #[inline]
+    fn distance(&self, f: u32, p: u32) -> f64 {
+        let face = &self.faces[f as usize];
+        face.normal.dot(&self.pts[p as usize].coords) - face.offset
+    }
+
+    /// Distance of the centroid of the face across `h` above the plane of `h`'s face.
+    #[inline]
+    fn opposite_face_distance(&self, h: u32) -> f64 {
+        let face = &self.faces[self.edges[h as usize].face as usize];
+        let other = &self.faces[self.opposite_face(h) as usize];
+        face.normal.dot(&other.centroid.coords) - face.offset
+    }
+
+    /// Adds triangle (a, b, c) (counter-clockwise from outside); twins are left unset.
+    /// Returns the face id; its edges are `3f'..` in the order a->b, b->c, c->a.
+    fn add_triangle(&mut self, a: u32, b: u32, c: u32) -> u32 {
+        let f = self.faces.len() as u32;
+        let e0 = self.edges.len() as u32;
+        for (k, head) in [b, c, a].into_iter().enumerate() {
+            let k = k as u32;
+            self.edges.push(HalfEdge {
+                head,
+                next: e0 + (k + 1) % 3,
+                prev: e0 + (k + 2) % 3,
+                twin: NONE,
+                face: f,
+            });
+        }
+        self.faces.push(Face {
+            edge: e0,
+            normal: Vec3::zeros(),
+            offset: 0.0,
+            centroid: Point3::origin(),
+            area: 0.0,
+            vertex_count: 3,
+            mark: Mark::Live,
+            outside: Vec::new(),
+        });
+        self.update_geometry(f);
+        f
+    }
+
+    /// Recomputes normal (area vector of the fan), centroid (vertex mean) and plane offset.
+    fn update_geometry(&mut self, f: u32) {
+        let start = self.faces[f as usize].edge;
+        let p0 = self.pts[self.edges[start as usize].head as usize];
+        let mut sum = p0.coords;
+        let mut area_vec = Vec3::zeros();
+        let mut count = 1u32;
+        let mut h = self.next(start);
+        let mut prev_point = self.pts[self.edges[h as usize].head as usize];
+        sum += prev_point.coords;
+        count += 1;
+        h = self.next(h);
+        let cap = self.edges.len();
+        while h != start && (count as usize) <= cap {
+            let p = self.pts[self.edges[h as usize].head as usize];
+            area_vec += (prev_point - p0).cross(&(p - p0));
+            sum += p.coords;
+            count += 1;
+            prev_point = p;
+            h = self.next(h);
+        }
+        let len = area_vec.norm();
+        let face = &mut self.faces[f as usize];
+        face.vertex_count = count;
+        face.centroid = Point3::from(sum / count as f64);
+        face.area = 0.5 * len;
+        face.normal = if len > 0.0 { area_vec / len } else { Vec3::zeros() };
+        face.offset = face.normal.dot(&face.centroid.coords);
+    }
+
+    /// Runs quickhull to completion.
+    pub(crate) fn run(&mut self) -> Result<(), Broken> {
+        let max_steps = self.pts.len() + 1;
+        for _ in 0..max_steps {
+            let Some((face, eye)) = self.next_eye() else {
+                return Ok(());
+            };
+            self.horizon.clear();
+            self.compute_horizon(eye, face)?;
+            self.add_cone(eye)?;
+            for k in 0..self.new_faces.len() {
+                let f = self.new_faces[k];
+                if self.faces[f as usize].mark == Mark::Live {
+                    while self.merge_step(f, MergeRule::WrtLarger) {}
+                }
+            }
+            for k in 0..self.new_faces.len() {
+                let f = self.new_faces[k];
+                if self.faces[f as usize].mark == Mark::NonConvex {
+                    self.faces[f as usize].mark = Mark::Live;
+                    while self.merge_step(f, MergeRule::NonConvex) {}
+                }
+            }
+            self.resolve_unclaimed();
+        }
+        Err(Broken("more steps than points"))
+    }
+
+    /// Pops the next face with outside points and removes its farthest point.
+    fn next_eye(&mut self) -> Option<(u32, u32)> {
+        while let Some(f) = self.pending.pop() {
+            let face = &self.faces[f as usize];
+            if face.mark == Mark::Deleted || face.outside.is_empty() {
+                continue;
+            }
+            let mut best = f64::NEG_INFINITY;
+            let mut best_k = 0;
+            for (k, &p) in face.outside.iter().enumerate() {
+                let dist = self.distance(f, p);
+                if dist > best {
+                    best = dist;
+                    best_k = k;
+                }
+            }
+            let face = &mut self.faces[f as usize];
+            let eye = face.outside.swap_remove(best_k);
+            if !face.outside.is_empty() {
+                self.pending.push(f);
+            }
+            return Some((f, eye));
+        }
+        None
+    }
+
+    /// Depth-first walk over the faces visible from `eye`, deleting them and collecting the
+    /// horizon edges (edges of deleted faces whose twin face stays) in cyclic order.
+    fn compute_horizon(&mut self, eye: u32, face: u32) -> Result<(), Broken> {
+        // Frames: (current edge, last edge of this face's walk).
+        let mut stack: Vec<(u32, u32)> = Vec::new();
+        let first = self.faces[face as usize].edge;
+        self.delete_face(face);
+        stack.push((first, self.prev(first)));
+        let mut guard = 0usize;
+        while let Some(&(e, stop)) = stack.last() {
+            guard += 1;
+            if guard > 4 * self.edges.len() {
+                return Err(Broken("horizon walk does not terminate"));
+            }
+            if e == stop {
+                stack.pop();
+            } else if let Some(top) = stack.last_mut() {
+                top.0 = self.edges[e as usize].next;
+            }
+            let opp = self.opposite_face(e);
+            if self.faces[opp as usize].mark != Mark::Deleted {
+                if self.distance(opp, eye) > self.tol {
+                    let entry = self.twin(e);
+                    self.delete_face(opp);
+                    stack.push((self.next(entry), entry));
+                } else {
+                    self.horizon.push(e);
+                }
+            }
+        }
+        if self.horizon.len() < 3 {
+            return Err(Broken("horizon with fewer than 3 edges"));
+        }
+        Ok(())
+    }
+
+    fn delete_face(&mut self, f: u32) {
+        let face = &mut self.faces[f as usize];
+        face.mark = Mark::Deleted;
+        self.unclaimed.append(&mut face.outside);
+    }
+
+    /// Builds the cone of new triangles from the horizon to `eye`.
+    fn add_cone(&mut self, eye: u32) -> Result<(), Broken> {
+        self.new_faces.clear();
+        let n = self.horizon.len();
+        for k in 0..n {
+            let h = self.horizon[k];
+            let next_h = self.horizon[(k + 1) % n];
+            if self.edges[h as usize].head != self.tail(next_h) {
+                return Err(Broken("horizon is not a closed loop"));
+            }
+            let (tail, head) = (self.tail(h), self.edges[h as usize].head);
+            let f = self.add_triangle(tail, head, eye);
+            let base = 3 * f;
+            let outer = self.twin(h);
+            self.edges[base as usize].twin = outer;
+            self.edges[outer as usize].twin = base;
+            self.new_faces.push(f);
+        }
+        // Pair the side edges: (head -> eye) of face k with (eye -> tail) of face k+1.
+        for k in 0..n {
+            let a = 3 * self.new_faces[k] + 1;
+            let b = 3 * self.new_faces[(k + 1) % n] + 2;
+            self.edges[a as usize].twin = b;
+            self.edges[b as usize].twin = a;
+        }
+        Ok(())
+    }
+
+    /// One merge of `f` with a neighbour per `rule`; returns whether it merged.
+    fn merge_step(&mut self, f: u32, rule: MergeRule) -> bool {
+        let tol = self.tol;
+        let start = self.faces[f as usize].edge;
+        let mut h = start;
+        let mut convex = true;
+        let mut guard = 0usize;
+        loop {
+            let opp = self.opposite_face(h);
+            let mut merge = false;
+            match rule {
+                MergeRule::NonConvex => {
+                    if self.opposite_face_distance(h) > -tol
+                        || self.opposite_face_distance(self.twin(h)) > -tol
+                    {
+                        merge = true;
+                    }
+                }
+                MergeRule::WrtLarger => {
+                    let (mine, theirs) = (h, self.twin(h));
+                    let (judge, other) = if self.faces[f as usize].area > self.faces[opp as usize].area
+                    {
+                        (mine, theirs)
+                    } else {
+                        (theirs, mine)
+                    };
+                    if self.opposite_face_distance(judge) > -tol {
+                        merge = true;
+                    } else if self.opposite_face_distance(other) > -tol {
+                        convex = false;
+                    }
+                }
+            }
+            if merge {
+                self.merge_across(f, h);
+                let discarded = std::mem::take(&mut self.discarded);
+                for &d in &discarded {
+                    self.absorb_points(d, f);
+                }
+                self.discarded = discarded;
+                return true;
+            }
+            h = self.next(h);
+            guard += 1;
+            if h == start || guard > self.edges.len() {
+                break;
+            }
+        }
+        if !convex {
+            self.faces[f as usize].mark = Mark::NonConvex;
+        }
+        false
+    }
+
+    /// Moves the outside points of deleted face `d` to `f` (if above it) or to `unclaimed`.
+    fn absorb_points(&mut self, d: u32, f: u32) {
+        let pts = std::mem::take(&mut self.faces[d as usize].outside);
+        let mut added = false;
+        for p in pts {
+            if self.distance(f, p) > self.tol {
+                self.faces[f as usize].outside.push(p);
+                added = true;
+            } else {
+                self.unclaimed.push(p);
+            }
+        }
+        if added {
+            self.pending.push(f);
+        }
+    }
+
+    /// Merges the face across edge `h_adj` into `f` (the face of `h_adj`). Records every
+    /// face deleted on the way in `self.discarded`.
+    fn merge_across(&mut self, f: u32, h_adj: u32) {
+        self.discarded.clear();
+        let g = self.opposite_face(h_adj);
+        self.faces[g as usize].mark = Mark::Deleted;
+        self.discarded.push(g);
+        let h_opp = self.twin(h_adj);
+        let mut adj_prev = self.prev(h_adj);
+        let mut adj_next = self.next(h_adj);
+        let mut opp_prev = self.prev(h_opp);
+        let mut opp_next = self.next(h_opp);
+        // Extend over every further edge shared with g (the faces may share a chain).
+        let cap = self.edges.len();
+        let mut guard = 0usize;
+        while self.opposite_face(adj_prev) == g && guard < cap {
+            adj_prev = self.prev(adj_prev);
+            opp_next = self.next(opp_next);
+            guard += 1;
+        }
+        while self.opposite_face(adj_next) == g && guard < cap {
+            opp_prev = self.prev(opp_prev);
+            adj_next = self.next(adj_next);
+            guard += 1;
+        }
+        // g's remaining edges now belong to f.
+        let stop = self.next(opp_prev);
+        let mut e = opp_next;
+        while e != stop && guard < 2 * cap {
+            self.edges[e as usize].face = f;
+            e = self.next(e);
+            guard += 1;
+        }
+        self.faces[f as usize].edge = adj_next;
+        if let Some(d) = self.join(f, opp_prev, adj_next) {
+            self.discarded.push(d);
+        }
+        if let Some(d) = self.join(f, adj_prev, opp_next) {
+            self.discarded.push(d);
+        }
+        self.update_geometry(f);
+    }
+
+    /// Makes `hp` precede `h` in face `f`. When both border the same face, their shared
+    /// vertex is redundant and is removed (absorbing that face if it was a triangle, which is
+    /// returned).
+    fn join(&mut self, f: u32, hp: u32, h: u32) -> Option<u32> {
+        let g = self.opposite_face(h);
+        if self.opposite_face(hp) != g {
+            self.edges[hp as usize].next = h;
+            self.edges[h as usize].prev = hp;
+            return None;
+        }
+        if self.faces[f as usize].edge == hp {
+            self.faces[f as usize].edge = h;
+        }
+        let mut discarded = None;
+        let h_opp = if self.faces[g as usize].vertex_count == 3 {
+            // g = (b->m, m->a, a->b): it collapses; h takes over the twin of a->b.
+            let third = self.prev(self.twin(h));
+            self.faces[g as usize].mark = Mark::Deleted;
+            discarded = Some(g);
+            self.twin(third)
+        } else {
+            let keep = self.next(self.twin(h));
+            if self.faces[g as usize].edge == self.prev(keep) {
+                self.faces[g as usize].edge = keep;
+            }
+            let before = self.prev(self.prev(keep));
+            self.edges[keep as usize].prev = before;
+            self.edges[before as usize].next = keep;
+            keep
+        };
+        let before = self.prev(hp);
+        self.edges[h as usize].prev = before;
+        self.edges[before as usize].next = h;
+        self.edges[h as usize].twin = h_opp;
+        self.edges[h_opp as usize].twin = h;
+        if discarded.is_none() {
+            self.update_geometry(g);
+        } else {
+            let owner = self.edges[h_opp as usize].face;
+            self.update_geometry(owner);
+        }
+        discarded
+    }
+
+    /// Gives each unclaimed point to the new face it is farthest above, if any.
+    fn resolve_unclaimed(&mut self) {
+        let big = 1000.0 * self.tol;
+        let unclaimed = std::mem::take(&mut self.unclaimed);
+        for &p in &unclaimed {
+            let mut best = self.tol;
+            let mut best_face = NONE;
+            for &f in &self.new_faces {
+                if self.faces[f as usize].mark == Mark::Deleted {
+                    continue;
+                }
+                let dist = self.distance(f, p);
+                if dist > best {
+                    best = dist;
+                    best_face = f;
+                    if dist > big {
+                        break;
+                    }
+                }
+            }
+            if best_face != NONE {
+                self.faces[best_face as usize].outside.push(p);
+                self.pending.push(best_face);
+            }
+        }
+        self.unclaimed = unclaimed;
+        self.unclaimed.clear();
+    }
+
+    /// The live faces as vertex loops (counter-clockwise from outside), after checking that
+    /// the structure is a closed polyhedron.
+    pub(crate) fn polygons(&self) -> Result<Vec<Vec<u32>>, Broken> {
+        let mut out = Vec::new();
+        for (f, face) in self.faces.iter().enumerate() {
+            if face.mark == Mark::Deleted {
+                continue;
+            }
+            let mut loop_ = Vec::with_capacity(face.vertex_count as usize);
+            let mut h = face.edge;
+            loop {
+                let e = &self.edges[h as usize];
+                if e.face != f as u32 {
+                    return Err(Broken("edge assigned to the wrong face"));
+                }
+                let t = &self.edges[e.twin as usize];
+                if t.twin != h || self.tail(e.twin) != e.head {
+                    return Err(Broken("unpaired half-edge"));
+                }
+                if self.faces[t.face as usize].mark == Mark::Deleted {
+                    return Err(Broken("edge bordering a deleted face"));
+                }
+                loop_.push(e.head);
+                h = e.next;
+                if h == face.edge {
+                    break;
+                }
+                if loop_.len() > self.pts.len() {
+                    return Err(Broken("face loop does not close"));
+                }
+            }
+            if loop_.len() < 3 {
+                return Err(Broken("face with fewer than 3 vertices"));
+            }
+            out.push(loop_);
+        }
+        Ok(out)
+    }
+}

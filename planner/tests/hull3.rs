@@ -1,0 +1,228 @@
+//! Convex hull tests: analytic shapes (counts, volume, Euler) and property tests on random
+//! clouds, coplanar grids, duplicates and triangle soups.
+
+use std::collections::BTreeMap;
+
+use planner::hull3::{Hull, HullError, convex_hull};
+use planner::math::{Point3, Vec3};
+use planner::shapes;
+use proptest::prelude::*;
+
+/// Largest coordinate magnitude, for relative tolerances.
+fn scale(points: &[Point3]) -> f64 {
+    points.iter().map(|p| p.coords.amax()).fold(0.0, f64::max)
+}
+
+fn hull_volume(points: &[Point3], hull: &Hull) -> f64 {
+    hull.triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| points[i as usize].coords);
+            a.dot(&b.cross(&c)) / 6.0
+        })
+        .sum()
+}
+
+/// Every structural and geometric property a correct hull has.
+fn check_hull(points: &[Point3], hull: &Hull) {
+    let s = scale(points).max(1e-300);
+    let eps = 1e-11 * s;
+    // Closed, consistently wound 2-manifold: each directed edge once, with its reverse.
+    let mut directed: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    for t in &hull.triangles {
+        assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "repeated vertex {t:?}");
+        for k in 0..3 {
+            *directed.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
+        }
+    }
+    for (&(a, b), &n) in &directed {
+        assert_eq!(n, 1, "directed edge {a}->{b} used {n} times");
+        assert_eq!(directed.get(&(b, a)), Some(&1), "edge {a}->{b} has no twin");
+    }
+    // Euler: V - E + F = 2.
+    let f = hull.triangles.len() as i64;
+    let e = directed.len() as i64 / 2;
+    assert_eq!(hull.vertices.len() as i64 - e + f, 2, "Euler characteristic");
+    let mut used: Vec<u32> = hull.triangles.iter().flatten().copied().collect();
+    used.sort_unstable();
+    used.dedup();
+    assert_eq!(used, hull.vertices);
+    // Every point on or below every triangle plane; the centroid strictly below.
+    let centroid = Point3::from(
+        hull.vertices.iter().map(|&i| points[i as usize].coords).sum::<Vec3>()
+            / hull.vertices.len() as f64,
+    );
+    for t in &hull.triangles {
+        let [a, b, c] = t.map(|i| points[i as usize]);
+        let n = (b - a).cross(&(c - a));
+        let len = n.norm();
+        assert!(len > 0.0, "zero-area triangle {t:?}");
+        let n = n / len;
+        assert!(n.dot(&(centroid - a)) < 0.0, "triangle {t:?} is wound inward");
+        for (i, p) in points.iter().enumerate() {
+            let d = n.dot(&(p - a));
+            assert!(d <= eps, "point {i} is {d:e} above triangle {t:?}");
+        }
+    }
+    assert!(hull_volume(points, hull) > 0.0);
+}
+
+#[test]
+fn cube_points_give_twelve_triangles_and_unit_volume() {
+    let m = shapes::cuboid(1.0, 1.0, 1.0);
+    let h = convex_hull(&m.vertices).unwrap();
+    assert_eq!(h.triangles.len(), 12);
+    check_hull(&m.vertices, &h);
+    assert!((hull_volume(&m.vertices, &h) - 1.0).abs() < 1e-14);
+}
+
+#[test]
+fn subdivided_box_keeps_only_corners() {
+    // 3 levels of flat subdivision: every face has hundreds of coplanar points, many of them
+    // collinear on the box edges.
+    let m = shapes::subdivide(&shapes::subdivide(&shapes::subdivide(&shapes::cuboid(
+        0.02, 0.04, 0.1,
+    ))));
+    let h = convex_hull(&m.vertices).unwrap();
+    assert_eq!(h.vertices.len(), 8, "only the corners are extreme");
+    assert_eq!(h.triangles.len(), 12);
+    check_hull(&m.vertices, &h);
+    assert!((hull_volume(&m.vertices, &h) - 0.02 * 0.04 * 0.1).abs() < 1e-18);
+}
+
+#[test]
+fn icosphere_hull_is_the_mesh() {
+    for level in [0, 1, 3, 5] {
+        let m = shapes::icosphere(0.05, level);
+        let h = convex_hull(&m.vertices).unwrap();
+        assert_eq!(h.triangles.len(), m.faces.len(), "level {level}");
+        assert_eq!(h.vertices.len(), m.vertices.len());
+        check_hull(&m.vertices, &h);
+        let v = shapes::signed_volume(&m);
+        assert!((hull_volume(&m.vertices, &h) - v).abs() < 1e-13 * v, "level {level}");
+    }
+}
+
+#[test]
+fn cylinder_caps_are_fanned_without_the_centre() {
+    let m = shapes::cylinder(0.02, 0.1, 32);
+    let h = convex_hull(&m.vertices).unwrap();
+    // 64 rim vertices; caps are 32-gons (30 triangles each), sides 32 rectangles (2 each).
+    assert_eq!(h.vertices.len(), 64);
+    assert_eq!(h.triangles.len(), 2 * 30 + 2 * 32);
+    check_hull(&m.vertices, &h);
+    assert!((hull_volume(&m.vertices, &h) - shapes::signed_volume(&m)).abs() < 1e-18);
+}
+
+#[test]
+fn triangle_soup_with_duplicates() {
+    // Every face's corners repeated, as in an unwelded STL.
+    let m = shapes::icosphere(1.0, 2);
+    let soup: Vec<Point3> = m.faces.iter().flat_map(|f| f.map(|i| m.vertices[i as usize])).collect();
+    let h = convex_hull(&soup).unwrap();
+    assert_eq!(h.triangles.len(), m.faces.len());
+    check_hull(&soup, &h);
+}
+
+#[test]
+fn flat_and_tiny_inputs_are_refused() {
+    let grid: Vec<Point3> =
+        (0..100).map(|i| Point3::new((i % 10) as f64, (i / 10) as f64, 0.5)).collect();
+    assert!(matches!(convex_hull(&grid), Err(HullError::Flat { dimension: 2, .. })));
+    let mut nearly = grid.clone();
+    nearly.push(Point3::new(3.0, 3.0, 0.5 + 1e-15));
+    assert!(matches!(convex_hull(&nearly), Err(HullError::Flat { dimension: 2, .. })));
+    nearly.push(Point3::new(3.0, 3.0, 0.5 + 1e-3));
+    check_hull(&nearly, &convex_hull(&nearly).unwrap());
+}
+
+#[test]
+fn twenty_thousand_points_are_fast() {
+    let m = shapes::icosphere(0.05, 5);
+    let t = std::time::Instant::now();
+    let h = convex_hull(&m.vertices).unwrap();
+    eprintln!(
+        "hull of {} icosphere points: {} triangles in {:.2} ms",
+        m.vertices.len(),
+        h.triangles.len(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    let mut pts = Vec::new();
+    let mut s = 12345u64;
+    let mut rnd = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for _ in 0..20_000 {
+        pts.push(Point3::new(rnd(), rnd(), rnd()));
+    }
+    let t = std::time::Instant::now();
+    let h = convex_hull(&pts).unwrap();
+    eprintln!(
+        "hull of 20000 random points: {} triangles in {:.2} ms",
+        h.triangles.len(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+}
+
+fn point() -> impl Strategy<Value = Point3> {
+    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_map(|(x, y, z)| Point3::new(x, y, z))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn random_clouds(points in prop::collection::vec(point(), 4..300), s in 1e-3..1e3f64,
+                     off in -10.0..10.0f64) {
+        let pts: Vec<Point3> = points.iter().map(|p| Point3::from(p.coords * s).map(|c| c + off * s)).collect();
+        match convex_hull(&pts) {
+            Ok(h) => check_hull(&pts, &h),
+            Err(HullError::Flat { .. }) => prop_assert!(pts.len() < 8),
+            Err(e) => prop_assert!(false, "{e}"),
+        }
+    }
+
+    #[test]
+    fn points_on_a_sphere(points in prop::collection::vec(point(), 10..400)) {
+        let pts: Vec<Point3> = points.iter().filter(|p| p.coords.norm() > 1e-3)
+            .map(|p| Point3::from(p.coords.normalize())).collect();
+        if let Ok(h) = convex_hull(&pts) { check_hull(&pts, &h) }
+    }
+
+    #[test]
+    fn integer_grids_with_duplicates(cells in prop::collection::vec((0..4i32, 0..4i32, 0..4i32), 8..200)) {
+        // Many exactly coplanar and collinear points, and repeats.
+        let pts: Vec<Point3> = cells.iter()
+            .map(|&(x, y, z)| Point3::new(0.1 * x as f64, 0.1 * y as f64, 0.1 * z as f64)).collect();
+        match convex_hull(&pts) {
+            Ok(h) => {
+                check_hull(&pts, &h);
+                // Hull vertices are extreme: never the midpoint of two other grid points.
+                let set: std::collections::BTreeSet<(i32, i32, i32)> = cells.iter().copied().collect();
+                for &v in &h.vertices {
+                    let (x, y, z) = cells[v as usize];
+                    for &(px, py, pz) in &set {
+                        if (px, py, pz) != (x, y, z) {
+                            prop_assert!(!set.contains(&(2 * x - px, 2 * y - py, 2 * z - pz)),
+                                "vertex {:?} is between two points", (x, y, z));
+                        }
+                    }
+                }
+            }
+            Err(HullError::Flat { .. }) => {}
+            Err(e) => prop_assert!(false, "{e}"),
+        }
+    }
+
+    #[test]
+    fn subdivided_random_boxes(a in 1e-3..1.0f64, b in 1e-3..1.0f64, c in 1e-3..1.0f64,
+                               levels in 0u32..3) {
+        let mut m = shapes::cuboid(a, b, c);
+        for _ in 0..levels { m = shapes::subdivide(&m); }
+        let h = convex_hull(&m.vertices).unwrap();
+        prop_assert_eq!(h.vertices.len(), 8);
+        prop_assert_eq!(h.triangles.len(), 12);
+        check_hull(&m.vertices, &h);
+    }
+}
