@@ -7,25 +7,40 @@
 //!
 //! Layout:
 //! - [`math`]: scalar and vector aliases, f64 <-> parry3d f32 conversions.
-//! - [`seed`]: seeded random streams per (request seed, stage, item).
+//! - [`seed`]: seeded random streams per (request seed, stage, round, item).
 //! - [`mesh`]: canonical mesh, OBJ/STL loading, welding, orientation, validation, hashing.
 //! - [`mass`]: volume, centre of mass, inertia and principal axes.
+//! - [`hull3`]: robust f64 3-D convex hull (quickhull, coplanar faces merged, triangulated).
+//! - [`stable_pose`]: stable resting poses on a table and their probabilities (both profiles).
 //! - [`grasp`]: grasp frames and the grasp distance.
 //! - [`gripper`]: the parametric gripper.
 //! - [`params`]: request parameters and per-profile settings.
 //! - [`object`]: the mesh indexed for ray casts and collision (parry3d BVH).
-//! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
+//! - [`sample`]: antipodal grasp sampling.
+//! - [`contacts`]: closing the jaws on the mesh.
+//! - [`quality`]: friction cones, force closure, Ferrari-Canny epsilon.
 //! - [`collision`]: gripper vs object and table along the approach; crane grasps.
+//! - [`robust`]: Monte-Carlo robust quality with the UCB stopping rule.
+//! - [`pipeline`]: the chunkable stages, their merges, and in-process planning.
+//! - [`output`]: the grasp set.
+//! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
 #![warn(missing_docs)]
 
 pub mod collision;
+pub mod contacts;
 pub mod grasp;
 pub mod gripper;
+pub mod hull3;
 pub mod mass;
 pub mod math;
 pub mod mesh;
 pub mod object;
+pub mod output;
 pub mod params;
+pub mod pipeline;
+pub mod quality;
+pub mod robust;
+pub mod sample;
 pub mod seed;
 pub mod shapes;
-pub mod sample;
+pub mod stable_pose;
