@@ -14,6 +14,7 @@
 //! - [`params`]: request parameters and per-profile settings.
 //! - [`object`]: the mesh indexed for ray casts and collision (parry3d BVH).
 //! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
+//! - [`quality`]: contacts, friction cones, force closure, wrench sets, Ferrari-Canny ε.
 #![warn(missing_docs)]
 
 pub mod grasp;
@@ -22,5 +23,6 @@ pub mod math;
 pub mod mesh;
 pub mod object;
 pub mod params;
+pub mod quality;
 pub mod seed;
 pub mod shapes;
