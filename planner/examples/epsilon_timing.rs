@@ -1,10 +1,13 @@
 //! Times the Ferrari-Canny metric per evaluation (run with `--release`).
 //!
 //! `cargo run --release -p planner --example epsilon_timing`
+//!
+//! Figures are on-CPU time of the timing thread (the machine may be shared), per evaluation.
 
 use planner::math::{Point3, Vec3};
 use planner::quality::{
-    Contact, EpsilonWorkspace, QualityConfig, ferrari_canny_l1_with, min_norm, wrench_set,
+    Contact, EpsilonWorkspace, QualityConfig, boundary_distance, ferrari_canny_l1_with, min_norm,
+    wrench_set,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -32,60 +35,77 @@ fn grasp(rng: &mut ChaCha8Rng, max_tilt: f64) -> ([Contact; 2], Point3) {
     let n1 = tilt(rng, -a);
     let n2 = tilt(rng, a);
     let com = Point3::from(unit(rng) * rng.random_range(0.0..0.01));
-    let cs =
-        [Contact::new(Point3::from(-a * r1), n1, a), Contact::new(Point3::from(a * r2), n2, -a)];
-    (cs, com)
+    ([Contact::new(Point3::from(-a * r1), n1, a), Contact::new(Point3::from(a * r2), n2, -a)], com)
+}
+
+/// On-CPU time of this thread in ns (Linux `schedstat`; falls back to wall time elsewhere).
+fn cpu_ns(wall: &Instant) -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .unwrap_or_else(|| wall.elapsed().as_nanos() as f64)
+}
+
+/// Mean on-CPU µs per item of `f` (over `n` items), repeated for at least 0.3 s.
+fn time(n: usize, mut f: impl FnMut() -> f64) -> (f64, f64) {
+    let wall = Instant::now();
+    let start = cpu_ns(&wall);
+    let mut sink = 0.0;
+    let mut reps = 0;
+    while reps < 3 || wall.elapsed().as_secs_f64() < 0.3 {
+        sink += f();
+        reps += 1;
+    }
+    ((cpu_ns(&wall) - start) * 1e-3 / (n * reps) as f64, sink / reps as f64)
 }
 
 fn main() {
     let mut ws = EpsilonWorkspace::new();
+    let box_pair = [
+        Contact::new(Point3::new(0.02, 0.0, 0.0), Vec3::x(), -Vec3::x()),
+        Contact::new(Point3::new(-0.02, 0.0, 0.0), -Vec3::x(), Vec3::x()),
+    ];
     for faces in [3usize, 4, 8] {
         let cfg = QualityConfig { cone_faces: faces, ..QualityConfig::dnaas() };
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let grasps: Vec<_> = (0..2000).map(|_| grasp(&mut rng, 0.25)).collect();
-        let reps = if faces == 8 { 1 } else { 10 };
-        let mut positive = 0;
-        let mut sum = 0.0;
-        let start = Instant::now();
-        for _ in 0..reps {
-            for (cs, com) in &grasps {
-                let e = ferrari_canny_l1_with(&mut ws, cs, com, &cfg).unwrap_or(0.0);
-                positive += usize::from(e > 0.0);
-                sum += e;
-            }
-        }
-        let per = start.elapsed().as_secs_f64() * 1e6 / (reps * grasps.len()) as f64;
-        // Min-norm share of the cost.
-        let mut w = Vec::new();
-        let start = Instant::now();
-        let mut k = 0;
-        for _ in 0..reps {
-            for (cs, com) in &grasps {
-                if wrench_set(cs, com, &cfg, &mut w).unwrap_or(false) {
-                    k += usize::from(min_norm(&w).map_or(0.0, |m| m.norm) < 1e-9);
-                }
-            }
-        }
-        let per_mn = start.elapsed().as_secs_f64() * 1e6 / (reps * grasps.len()) as f64;
-        // Exactly antipodal box grasp (degenerate wrench set).
-        let box_pair = [
-            Contact::new(Point3::new(0.02, 0.0, 0.0), Vec3::x(), -Vec3::x()),
-            Contact::new(Point3::new(-0.02, 0.0, 0.0), -Vec3::x(), Vec3::x()),
-        ];
-        let n = 2000 / reps.max(1);
-        let start = Instant::now();
-        let mut e_box = 0.0;
-        for _ in 0..n {
-            e_box =
-                ferrari_canny_l1_with(&mut ws, &box_pair, &Point3::origin(), &cfg).unwrap_or(0.0);
-        }
-        let per_box = start.elapsed().as_secs_f64() * 1e6 / n as f64;
+        let (eps_us, _) = time(grasps.len(), || {
+            grasps
+                .iter()
+                .map(|(cs, com)| ferrari_canny_l1_with(&mut ws, cs, com, &cfg).unwrap_or(0.0))
+                .sum()
+        });
+        let sets: Vec<Vec<_>> = grasps
+            .iter()
+            .map(|(cs, com)| {
+                let mut w = Vec::new();
+                let _ = wrench_set(cs, com, &cfg, &mut w);
+                w
+            })
+            .collect();
+        let (mn_us, _) =
+            time(sets.len(), || sets.iter().map(|w| min_norm(w).map_or(0.0, |m| m.norm)).sum());
+        let (hull_us, _) =
+            time(sets.len(), || sets.iter().map(|w| boundary_distance(w).unwrap_or(0.0)).sum());
+        let positive = grasps
+            .iter()
+            .filter(|(cs, com)| ferrari_canny_l1_with(&mut ws, cs, com, &cfg).unwrap_or(0.0) > 0.0)
+            .count();
+        let (box_us, e_box) = time(200, || {
+            (0..200)
+                .map(|_| {
+                    ferrari_canny_l1_with(&mut ws, &box_pair, &Point3::origin(), &cfg)
+                        .unwrap_or(0.0)
+                })
+                .sum::<f64>()
+                / 200.0
+        });
         println!(
-            "N_c {faces} ({} wrenches): {per:.2} us/eval (wrench set + min-norm {per_mn:.2} us), \
-             {positive}/{} positive, mean eps {:.3e} [{k}]; exact box grasp {per_box:.2} us (eps {e_box:.6e})",
+            "N_c {faces} ({} wrenches): epsilon {eps_us:.2} us/eval (min-norm {mn_us:.2}, hull \
+             {hull_us:.2}); {positive}/{} positive; exact box grasp {box_us:.2} us (eps {:.6e})",
             2 * (faces + 2),
-            reps * grasps.len(),
-            sum / (reps * grasps.len()) as f64
+            grasps.len(),
+            e_box
         );
     }
 }

@@ -1,7 +1,7 @@
 //! Integration tests of the quality metrics: reference §13.1-13.2 oracles, analytic bounds,
 //! invariances and a brute-force cross-check of the 6-D hull search.
 
-use nalgebra::{Matrix5, Rotation3};
+use nalgebra::{Matrix6, Rotation3};
 use planner::math::{Point3, Vec3};
 use planner::quality::{
     Contact, QualityConfig, Wrench, boundary_distance, ferrari_canny_l1, force_closure, min_norm,
@@ -163,9 +163,10 @@ fn assert_close(a: f64, b: f64, w: &[Wrench]) {
     assert!((a - b).abs() <= tol, "{a:e} vs {b:e} (diff {:e})", (a - b).abs());
 }
 
-/// Naive reference: every 6-subset, hyperplane normal from 5x5 cofactors, side test with a
-/// relative tolerance. Returns the signed minimum offset (negative: origin outside), or 0
-/// when no subset spans a hyperplane.
+/// Naive reference: every 6-subset, hyperplane normal from an SVD of its difference
+/// vectors (independent when the 5th singular value exceeds `1e-9·max|w|`), side test with a
+/// relative tolerance. Returns the signed minimum offset (negative: origin outside), or
+/// `None` when no subset spans a hyperplane.
 fn brute_facets(w: &[Wrench]) -> Option<f64> {
     let m = w.len();
     let s = scale(w);
@@ -173,16 +174,13 @@ fn brute_facets(w: &[Wrench]) -> Option<f64> {
     let mut idx = [0usize, 1, 2, 3, 4, 5];
     loop {
         let p0 = w[idx[0]];
-        let rows: Vec<[f64; 6]> =
-            idx[1..].iter().map(|&i| std::array::from_fn(|k| w[i][k] - p0[k])).collect();
-        let mut n = [0.0; 6];
-        for (col, ni) in n.iter_mut().enumerate() {
-            let minor = Matrix5::from_fn(|r, c| rows[r][if c < col { c } else { c + 1 }]);
-            *ni = if col % 2 == 0 { 1.0 } else { -1.0 } * minor.determinant();
-        }
-        let nn = n.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if nn > 1e-12 * s.powi(5) {
-            let n = n.map(|x| x / nn);
+        let rows = Matrix6::from_fn(|r, c| if r < 5 { w[idx[r + 1]][c] - p0[c] } else { 0.0 });
+        let svd = rows.svd(false, true);
+        let mut order: Vec<usize> = (0..6).collect();
+        order.sort_by(|&a, &b| svd.singular_values[a].total_cmp(&svd.singular_values[b]));
+        if svd.singular_values[order[1]] > 1e-9 * s {
+            let vt = svd.v_t.expect("requested");
+            let n: [f64; 6] = std::array::from_fn(|c| vt[(order[0], c)]);
             let b: f64 = n.iter().zip(&p0).map(|(a, c)| a * c).sum();
             let side: Vec<f64> =
                 w.iter().map(|p| n.iter().zip(p).map(|(a, c)| a * c).sum::<f64>() - b).collect();
@@ -332,7 +330,8 @@ proptest! {
         prop_assert!((eps - brute).abs() <= tol, "{} vs {}", eps, brute);
     }
 
-    /// Same on random point sets in R^6 (the origin inside or outside).
+    /// Same on random point sets in R^6; with the origin outside, the signed distance is
+    /// minus the min-norm distance.
     #[test]
     fn hull_matches_brute_force_on_point_sets(
         pts in prop::collection::vec(prop::array::uniform6(-1.0..1.0f64), 10..16),
@@ -347,7 +346,12 @@ proptest! {
                 let d = boundary_distance(&w).unwrap();
                 prop_assert!((d - b).abs() <= 1e-9, "{} vs {}", d, b);
             }
-            Some(b) if b < -1e-9 => prop_assert!(!inside),
+            Some(b) if b < -1e-9 => {
+                prop_assert!(!inside);
+                let d = boundary_distance(&w).unwrap();
+                prop_assert!((d + min_norm(&w).unwrap().norm).abs() <= 1e-12, "{}", d);
+                prop_assert!(d < 0.0);
+            }
             _ => {}
         }
     }

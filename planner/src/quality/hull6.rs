@@ -1,206 +1,117 @@
-//! Distance from an interior origin to the boundary of a convex hull in R^6, by exact facet
-//! enumeration (no qhull).
+//! Signed distance from the origin to the boundary of a convex hull in R^6 (no qhull).
 //!
-//! Every facet of a full-dimensional polytope in R^6 is spanned by 6 affinely independent
-//! points of the set, so the facets are exactly the hyperplanes through affinely independent
-//! 6-subsets that leave every point on one side. A depth-first search over sorted subsets
-//! builds the orthogonal complement of the subset's difference vectors with one Householder
-//! update per level, skips (numerically) dependent prefixes, and at the last level gets each
-//! candidate normal from a 2-D complement. Coplanar points (more than 6 on a facet, as in
-//! exactly antipodal box grasps) are handled naturally: every independent 6-subset of a facet
-//! gives the same hyperplane and the others test as on it. Candidate hyperplanes whose offset
-//! cannot beat the best so far are not tested; the search starts from the upper bound
-//! `min_u max_i u·w_i` over the 12 signed coordinate axes and the directions `−w_i`.
-//!
-//! The search runs in coordinates scaled per axis to unit range (facets are invariant under
-//! an invertible linear map); offsets are mapped back to the original metric. Tolerances
-//! (scaled coordinates): dependence `1e-9`, side test `1e-11`.
+//! The points are scaled to `max|w| = 1` and a well-conditioned initial simplex is chosen
+//! greedily (which also settles the affine rank). The incremental hull (`beneath_beyond`)
+//! answers whenever its orientation tests keep a safe margin, which covers general position
+//! and exact coplanarity (planar cone polygons, exactly antipodal box grasps); otherwise
+//! Wolfe's min-norm point decides whether the origin is inside and, if it is, the exhaustive
+//! degenerate-safe enumeration (`facet_enum`) answers. Tolerances, relative to `max|w|`:
+//! dependence `1e-9`, coplanarity `1e-11`, origin inside when its min-norm is `<= 1e-10`.
 
-use super::min_norm::{dot, norm, sub};
+use super::beneath_beyond::{self, BbScratch};
+use super::facet_enum;
+use super::min_norm::{dot, min_norm, norm, sub};
 use super::wrench::Wrench;
 
-/// A new point whose residual against the subset's span is below this is dependent.
-const TOL_DEP: f64 = 1e-9;
+/// A point whose residual against an affine span is below this is dependent.
+pub(crate) const TOL_DEP: f64 = 1e-9;
 /// A point this far beyond a candidate hyperplane still counts as on it.
-const TOL_SIDE: f64 = 1e-11;
-/// Axes whose range is below this fraction of the largest range are scaled as if at it.
-const SCALE_FLOOR: f64 = 1e-6;
+pub(crate) const TOL_SIDE: f64 = 1e-11;
+/// The origin is inside when the hull's min-norm point is this close (enumeration path).
+const INSIDE_TOL: f64 = 1e-10;
 
-/// Distance from the origin to the boundary of `conv(points)`: the smallest signed offset
-/// `b_F` over the facets `n_F·x ≤ b_F` (unit `n_F`), or `None` when the points do not span R^6
-/// affinely (then the origin cannot be interior).
-///
-/// Exact when the origin is inside the hull. Callers must establish that first (e.g. with
-/// [`super::min_norm`]); when the origin is within about `1e-10·max|w|` outside, the result
-/// is `≤ 0`; farther outside it is unspecified.
+/// Most points [`boundary_distance`] accepts (the fallback search is combinatorial in their
+/// number).
+pub const MAX_HULL_POINTS: usize = 64;
+
+/// Signed distance from the origin to the boundary of `conv(points)`: with the origin
+/// inside, the smallest facet offset `b_F` over the facets `n_F·x ≤ b_F` (unit `n_F`), i.e.
+/// the radius of the largest ball about the origin in the hull; with the origin outside,
+/// minus its distance to the hull. `None` when the points do not span R^6 affinely (the
+/// origin cannot be interior) or number more than [`MAX_HULL_POINTS`].
 pub fn boundary_distance(points: &[Wrench]) -> Option<f64> {
-    boundary_distance_with(points, &mut Vec::new())
+    let d = inside_depth(points, &mut HullScratch::default())?;
+    if d > 0.0 { Some(d) } else { Some(-min_norm(points).map_or(0.0, |m| m.norm)) }
 }
 
-/// [`boundary_distance`] with a reusable buffer for the scaled points.
-pub(crate) fn boundary_distance_with(points: &[Wrench], scaled: &mut Vec<Wrench>) -> Option<f64> {
+/// Reusable buffers of the hull search.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct HullScratch {
+    q: Vec<Wrench>,
+    coords: Vec<Wrench>,
+    bb: BbScratch,
+}
+
+/// [`boundary_distance`] when the origin is inside; otherwise some value `<= 0` (cheaper: no
+/// distance to the hull is computed on the fast path).
+pub(crate) fn inside_depth(points: &[Wrench], ws: &mut HullScratch) -> Option<f64> {
     let m = points.len();
-    if m < 7 {
+    if !(7..=MAX_HULL_POINTS).contains(&m) {
         return None;
     }
-    let mut range = [0.0f64; 6];
-    for p in points {
-        for (r, v) in range.iter_mut().zip(p) {
-            *r = r.max(v.abs());
-        }
-    }
-    let top = range.iter().copied().fold(0.0, f64::max);
-    if !(top.is_finite() && top > 0.0) {
+    let scale = points.iter().map(norm).fold(0.0, f64::max);
+    if !(scale.is_finite() && scale > 0.0) {
         return None;
     }
-    let inv = range.map(|r| 1.0 / r.max(SCALE_FLOOR * top));
-    scaled.clear();
-    scaled.extend(points.iter().map(|p| std::array::from_fn(|k| p[k] * inv[k])));
-    if affine_rank(scaled) < 6 {
-        return None;
+    ws.q.clear();
+    ws.q.extend(points.iter().map(|p| p.map(|x| x / scale)));
+    let simplex = initial_simplex(&ws.q)?;
+    if let Some(d) = beneath_beyond::min_offset(&ws.q, &simplex, &mut ws.bb) {
+        return Some(d * scale);
     }
-    let mut dfs = Search { q: scaled, inv, best: support_bound(points) };
-    let identity: [Wrench; 6] = std::array::from_fn(|i| std::array::from_fn(|k| f64::from(i == k)));
-    for i0 in 0..m - 5 {
-        dfs.level(i0, i0 + 1, 0, &identity);
+    let outside = min_norm(&ws.q).map_or(f64::INFINITY, |m| m.norm);
+    let inside = outside <= INSIDE_TOL; // NaN: outside
+    if !inside {
+        return Some(-outside * scale);
     }
-    Some(dfs.best)
+    Some(facet_enum::min_offset(&ws.q, &mut ws.coords) * scale)
 }
 
-/// `min_u h(u)` over the signed axes and the directions `−p_i`: an upper bound on the
-/// boundary distance when the origin is inside (the inscribed ball touches every support).
-fn support_bound(points: &[Wrench]) -> f64 {
-    let mut best = f64::INFINITY;
-    for k in 0..6 {
-        let (lo, hi) = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[k]), hi.max(p[k])));
-        best = best.min(hi).min(-lo);
-    }
-    for u in points {
-        let n = norm(u);
-        if n > 0.0 {
-            let h = points.iter().map(|p| -dot(p, u)).fold(f64::NEG_INFINITY, f64::max) / n;
-            best = best.min(h);
-        }
-    }
-    best
+/// Each path alone (for cross-checks): (incremental, `None` if it gave up; enumeration).
+#[cfg(test)]
+pub(crate) fn both_paths(points: &[Wrench]) -> Option<(Option<f64>, f64)> {
+    let scale = points.iter().map(norm).fold(0.0, f64::max);
+    let q: Vec<Wrench> = points.iter().map(|p| p.map(|x| x / scale)).collect();
+    let simplex = initial_simplex(&q)?;
+    let fast = beneath_beyond::min_offset(&q, &simplex, &mut BbScratch::default());
+    Some((fast.map(|d| d * scale), facet_enum::min_offset(&q, &mut Vec::new()) * scale))
 }
 
-/// Affine rank (at most 6) of the points, with the dependence tolerance.
-fn affine_rank(q: &[Wrench]) -> usize {
+/// 7 affinely independent points chosen greedily (each next point the farthest from the
+/// affine span of those before), or `None` when the affine rank is below 6.
+fn initial_simplex(q: &[Wrench]) -> Option<[usize; 7]> {
+    // Start from the point farthest from q[0], so the first edge is long.
+    let far = |from: &Wrench| {
+        q.iter().enumerate().fold((0, -1.0), |best, (i, p)| {
+            let d = norm(&sub(p, from));
+            if d > best.1 { (i, d) } else { best }
+        })
+    };
+    let a = far(&q[0]).0;
+    let mut chosen = [a; 7];
     let mut basis = [[0.0; 6]; 6];
-    let mut rank = 0;
-    for p in &q[1..] {
-        let mut v = sub(p, &q[0]);
-        for b in &basis[..rank] {
-            let h = dot(b, &v);
-            for (vi, bi) in v.iter_mut().zip(b) {
-                *vi -= h * bi;
-            }
-        }
-        let n = norm(&v);
-        if n > TOL_DEP {
-            basis[rank] = v.map(|x| x / n);
-            rank += 1;
-            if rank == 6 {
-                break;
-            }
-        }
-    }
-    rank
-}
-
-struct Search<'a> {
-    /// Scaled points.
-    q: &'a [Wrench],
-    /// Per-axis scale factors (scaled = original · inv).
-    inv: [f64; 6],
-    /// Smallest facet offset found so far (original metric), or the initial bound.
-    best: f64,
-}
-
-impl Search<'_> {
-    /// Extends the subset whose first point is `base` and whose differences have the
-    /// orthonormal complement `comp` (`6 − depth` rows) with each point from `start` on.
-    fn level(&mut self, base: usize, start: usize, depth: usize, comp: &[Wrench]) {
-        if depth == 4 {
-            self.leaves(base, start, &comp[0], &comp[1]);
-            return;
-        }
-        let m = self.q.len();
-        let dim = comp.len();
-        let p0 = self.q[base];
-        let mut next = [[0.0; 6]; 5];
-        for j in start..m - (4 - depth) {
-            let v = sub(&self.q[j], &p0);
-            let mut c = [0.0; 6];
-            for (ck, row) in c.iter_mut().zip(comp) {
-                *ck = dot(row, &v);
-            }
-            let r2: f64 = c[..dim].iter().map(|x| x * x).sum();
-            if r2 <= TOL_DEP * TOL_DEP {
-                continue;
-            }
-            // Householder reflector H = I − 2uuᵀ/uᵀu with H c ∥ e_0; rows 1.. of H·comp span
-            // the part of the complement orthogonal to v.
-            let r = r2.sqrt();
-            let mut u = c;
-            u[0] += r.copysign(c[0]);
-            let scale = 1.0 / (r * (r + c[0].abs()));
-            let mut z = [0.0; 6];
-            for (uk, row) in u[..dim].iter().zip(comp) {
-                for (zi, ri) in z.iter_mut().zip(row) {
-                    *zi += uk * ri;
+    for rank in 0..6 {
+        let mut best = (usize::MAX, TOL_DEP, [0.0; 6]);
+        for (i, p) in q.iter().enumerate() {
+            let mut v = sub(p, &q[a]);
+            for b in &basis[..rank] {
+                let h = dot(b, &v);
+                for (vi, bi) in v.iter_mut().zip(b) {
+                    *vi -= h * bi;
                 }
             }
-            for k in 1..dim {
-                let f = u[k] * scale;
-                next[k - 1] = std::array::from_fn(|i| comp[k][i] - f * z[i]);
-            }
-            self.level(base, j + 1, depth + 1, &next[..dim - 1]);
-        }
-    }
-
-    /// Completes 5 points (base, complement `{a, b}`) with each point from `start` on and
-    /// tests the resulting hyperplane.
-    fn leaves(&mut self, base: usize, start: usize, a: &Wrench, b: &Wrench) {
-        let p0 = self.q[base];
-        let (ap, bp) = (dot(a, &p0), dot(b, &p0));
-        for j in start..self.q.len() {
-            let ca = dot(a, &self.q[j]) - ap;
-            let cb = dot(b, &self.q[j]) - bp;
-            let r2 = ca * ca + cb * cb;
-            if r2 <= TOL_DEP * TOL_DEP {
-                continue;
-            }
-            let r = r2.sqrt();
-            let (sa, sb) = (cb / r, -ca / r);
-            let n: Wrench = std::array::from_fn(|i| sa * a[i] + sb * b[i]);
-            let off = sa * ap + sb * bp;
-            // Offset in the original metric: the original normal is n ⊙ inv.
-            let nu = n.iter().zip(&self.inv).map(|(x, s)| (x * s) * (x * s)).sum::<f64>().sqrt();
-            if off.abs() >= self.best * nu {
-                continue;
-            }
-            let (mut above, mut below) = (false, false);
-            for p in self.q {
-                let s = dot(&n, p) - off;
-                above |= s > TOL_SIDE;
-                below |= s < -TOL_SIDE;
-                if above && below {
-                    break;
-                }
-            }
-            if above && below {
-                continue;
-            }
-            let signed = if above { -off } else { off } / nu;
-            if signed < self.best {
-                self.best = signed;
+            let n = norm(&v);
+            if n > best.1 {
+                best = (i, n, v);
             }
         }
+        if best.0 == usize::MAX {
+            return None;
+        }
+        basis[rank] = best.2.map(|x| x / best.1);
+        chosen[rank + 1] = best.0;
     }
+    Some(chosen)
 }
 
 #[cfg(test)]
@@ -232,6 +143,92 @@ mod tests {
         let d = boundary_distance(&shifted).unwrap();
         // Facets through -e_1 are unchanged, so the minimum stays 1/√6.
         assert!((d - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{d}");
+    }
+
+    /// The incremental hull agrees with the enumeration and does not give up on generic
+    /// input.
+    #[test]
+    fn incremental_matches_enumeration() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut compared = 0;
+        for trial in 0..300 {
+            let m = 8 + trial % 13;
+            let shift: Wrench = std::array::from_fn(|_| 0.15 * uniform());
+            let pts: Vec<Wrench> =
+                (0..m).map(|_| std::array::from_fn(|k| uniform() + shift[k])).collect();
+            let Some((fast, slow)) = both_paths(&pts) else { continue };
+            let fast = fast.expect("generic input stays on the fast path");
+            // The enumeration is only exact with the origin inside; the incremental hull
+            // is exact anywhere (negative when the origin is outside).
+            let outside = super::super::min_norm(&pts).unwrap().norm;
+            if outside < 1e-12 {
+                compared += 1;
+                assert!((fast - slow).abs() < 1e-12, "m {m}: {fast} vs {slow}");
+            } else {
+                assert!(fast < 0.0, "origin {outside} outside: {fast}");
+            }
+        }
+        assert!(compared > 50, "{compared}");
+        let pts: Vec<Wrench> = (0..12)
+            .map(|i| {
+                std::array::from_fn(|k| if k == i / 2 { 1.0 - 2.0 * (i % 2) as f64 } else { 0.0 })
+            })
+            .collect();
+        let (fast, slow) = both_paths(&pts).unwrap();
+        assert!((slow - 1.0 / 6f64.sqrt()).abs() < 1e-12);
+        assert!(fast.is_none_or(|d| (d - slow).abs() < 1e-12), "{fast:?}");
+    }
+
+    /// Structured degeneracy (planar cone polygons for N_c >= 4, exactly antipodal box
+    /// grasps, rotated so coplanarity is only up to rounding): the incremental hull either
+    /// agrees with the enumeration or gives up; for the unrotated grasps it must not give up.
+    #[test]
+    fn incremental_on_degenerate_grasps() {
+        use crate::math::{Point3, Vec3};
+        use crate::quality::{Contact, QualityConfig, wrench_set};
+        use nalgebra::Rotation3;
+        let pair = |r: f64, rot: &Rotation3<f64>| {
+            [
+                Contact::new(rot * Point3::new(r, 0.0, 0.0), rot * Vec3::x(), rot * -Vec3::x()),
+                Contact::new(rot * Point3::new(-r, 0.0, 0.0), rot * -Vec3::x(), rot * Vec3::x()),
+            ]
+        };
+        let mut fast_runs = 0;
+        for faces in [3, 4, 5, 6, 8] {
+            for (i, rot) in [
+                Rotation3::identity(),
+                Rotation3::from_euler_angles(0.3, -1.1, 2.0),
+                Rotation3::from_euler_angles(1.3, 0.2, -0.4),
+            ]
+            .iter()
+            .enumerate()
+            {
+                for com in [Point3::origin(), Point3::new(0.0, 0.004, -0.002)] {
+                    let cfg = QualityConfig { cone_faces: faces, ..QualityConfig::dnaas() };
+                    let mut w = Vec::new();
+                    assert!(wrench_set(&pair(0.02, rot), &(rot * com), &cfg, &mut w).unwrap());
+                    let (fast, slow) = both_paths(&w).unwrap();
+                    assert!(slow > 1e-3, "N_c {faces}: {slow}");
+                    if i == 0 {
+                        assert!(fast.is_some(), "N_c {faces} gave up on the unrotated grasp");
+                    }
+                    if let Some(fast) = fast {
+                        fast_runs += 1;
+                        assert!(
+                            (fast - slow).abs() < 1e-12,
+                            "N_c {faces} rot {i}: {fast} vs {slow}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(fast_runs >= 20, "{fast_runs}");
     }
 
     #[test]

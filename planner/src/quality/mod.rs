@@ -5,16 +5,19 @@
 //! - [`force_closure`]: the two-contact antipodality test (Nguyen).
 //! - [`wrench`]: the wrench set `W` of a grasp (points in R^6).
 //! - [`min_norm`]: the minimum-norm point of a convex hull (Wolfe's algorithm).
-//! - [`hull6`]: distance from an interior origin to the boundary of a 6-D hull (exact,
-//!   degenerate-safe facet enumeration).
+//! - [`hull6`]: distance from an interior origin to the boundary of a 6-D hull (exact;
+//!   incremental hull in general position, exhaustive facet enumeration for degenerate
+//!   input; private modules `beneath_beyond` and `facet_enum`).
 //! - [`epsilon`]: the Ferrari-Canny L1 metric built from the above.
 //! - [`span`]: bounded positive-span test of a target wrench.
 //!
 //! All metric functions are pure; the hot path ([`ferrari_canny_l1_with`]) allocates nothing
 //! once its [`EpsilonWorkspace`] has grown to the grasp's size.
 
+mod beneath_beyond;
 pub mod contact;
 pub mod epsilon;
+mod facet_enum;
 pub mod force_closure;
 pub mod friction_cone;
 pub mod hull6;
@@ -28,9 +31,9 @@ pub use epsilon::{
 };
 pub use force_closure::force_closure;
 pub use friction_cone::{ConeFrame, FrictionCone, cone_frame, friction_cone};
-pub use hull6::boundary_distance;
+pub use hull6::{MAX_HULL_POINTS, boundary_distance};
 pub use min_norm::{MinNorm, min_norm, min_norm_point};
-pub use span::wrench_in_positive_span;
+pub use span::{wrench_in_positive_span, wrench_in_positive_span_per_finger};
 pub use wrench::{Wrench, wrench_set};
 
 use crate::params::Settings;
@@ -54,8 +57,9 @@ pub struct QualityConfig {
     pub finger_radius: f64,
     /// Factor ts applied to every torque (Dex-Net `torque_scaling`).
     pub torque_scaling: f64,
-    /// Dex-Net's "origin outside conv(W)" threshold on the min-norm point. The metric uses
-    /// `min(wrench_norm_thresh, 1e-10 · max|w|)`: see [`epsilon`].
+    /// Dex-Net's "origin outside conv(W)" threshold on the min-norm point. Validated and
+    /// kept for configuration compatibility; the metric's inside test is exact, so it cannot
+    /// change a result (see [`epsilon`]).
     pub wrench_norm_thresh: f64,
 }
 

@@ -14,10 +14,16 @@ const RESIDUAL2_THRESH: f64 = 1e-4;
 /// Iteration cap of the projected-gradient solver.
 const MAX_ITERS: usize = 5_000;
 
-/// True when `target` is in the positive span of `basis` with per-finger L1 force budget
-/// `force_limit`; the basis is split into `fingers` equal consecutive blocks (a count that
-/// does not divide the basis, zero fingers, or non-finite input give `false`).
-pub fn wrench_in_positive_span(
+/// True when `target` is a non-negative combination of `basis` with total weight at most
+/// `force_limit` (one finger; non-finite input gives `false`).
+pub fn wrench_in_positive_span(basis: &[Wrench], target: &Wrench, force_limit: f64) -> bool {
+    wrench_in_positive_span_per_finger(basis, target, force_limit, 1)
+}
+
+/// [`wrench_in_positive_span`] with the budget per finger: the basis is split into
+/// `fingers` equal consecutive blocks, each with total weight at most `force_limit` (a count
+/// that does not divide the basis or zero fingers give `false`).
+pub fn wrench_in_positive_span_per_finger(
     basis: &[Wrench],
     target: &Wrench,
     force_limit: f64,
@@ -122,14 +128,19 @@ mod tests {
     fn dexnet_span_oracles() {
         let basis = identity();
         for target in [[0.3, 1.2, 4.0, 0.01, 2.0, 0.7], [10.0, 0.0, 0.0, 0.0, 5.0, 1.0]] {
-            assert!(wrench_in_positive_span(&basis, &target, 1000.0, 1));
+            assert!(wrench_in_positive_span(&basis, &target, 1000.0));
         }
         for target in [[-0.3, 1.2, 4.0, 0.01, 2.0, 0.7], [-1.0; 6]] {
-            assert!(!wrench_in_positive_span(&basis, &target, 1000.0, 1));
+            assert!(!wrench_in_positive_span(&basis, &target, 1000.0));
         }
         let big = [1000.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        assert!(!wrench_in_positive_span(&basis, &big, 0.1, 1));
-        assert!(!wrench_in_positive_span(&basis, &big, 1.0, 4));
+        assert!(!wrench_in_positive_span(&basis, &big, 0.1));
+        assert!(wrench_in_positive_span(&basis, &big, 1000.0));
+        // Two fingers of 3 basis wrenches each: 2.5 along e_1 needs finger 1's whole budget.
+        let t = [2.5, 0.0, 0.0, 0.0, 1.0, 0.0];
+        assert!(wrench_in_positive_span_per_finger(&basis, &t, 2.5, 2));
+        assert!(!wrench_in_positive_span_per_finger(&basis, &t, 2.0, 2));
+        assert!(!wrench_in_positive_span_per_finger(&basis, &t, 2.5, 4));
     }
 
     #[test]
