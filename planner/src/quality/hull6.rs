@@ -119,30 +119,47 @@ mod tests {
     use super::*;
 
     #[test]
-    fn cross_polytope_and_cube() {
-        // conv(±e_i): facets x·(±1,..)/√6 ≤ 1/√6.
+    fn cross_polytope_and_degenerate_variants() {
+        let expect = 1.0 / 6f64.sqrt();
+        // Both paths, and the public entry, on one set.
+        let check = |pts: &[Wrench], expect: f64| {
+            let d = boundary_distance(pts).unwrap();
+            assert!((d - expect).abs() < 1e-12, "{d} vs {expect}");
+            let (fast, slow) = both_paths(pts).unwrap();
+            assert!((slow - expect).abs() < 1e-12, "enumeration {slow} vs {expect}");
+            assert!(fast.is_none_or(|f| (f - expect).abs() < 1e-12), "incremental {fast:?}");
+        };
+        // conv(±e_i): facets x·(±1,..)/√6 ≤ 1/√6, 2^6 of them, 6 points each.
         let pts: Vec<Wrench> = (0..12)
             .map(|i| {
                 std::array::from_fn(|k| if k == i / 2 { 1.0 - 2.0 * (i % 2) as f64 } else { 0.0 })
             })
             .collect();
-        let d = boundary_distance(&pts).unwrap();
-        assert!((d - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{d}");
-        // Degenerate: add points inside facets (facet centroids s/6) and duplicates.
+        check(&pts, expect);
+        // Degenerate: add points inside facets (facet centroids s/6) and a duplicate.
         let mut deg = pts.clone();
         for s in [[1.0, 1.0, 1.0, 1.0, 1.0, 1.0], [1.0, -1.0, 1.0, -1.0, 1.0, 1.0]] {
             deg.push(s.map(|x: f64| x / 6.0));
             deg.push(s.map(|x: f64| -x / 6.0));
         }
         deg.push(pts[3]);
-        let d = boundary_distance(&deg).unwrap();
-        assert!((d - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{d}");
-        // Shifted box [-1, 2] x [-1, 1]^5 cross-polytope-like set: axis points only.
+        check(&deg, expect);
+        // Moving e_1 out to 2·e_1: the facets through −e_1 are unchanged.
         let mut shifted = pts.clone();
         shifted[0][0] = 2.0;
-        let d = boundary_distance(&shifted).unwrap();
-        // Facets through -e_1 are unchanged, so the minimum stays 1/√6.
-        assert!((d - 1.0 / 6f64.sqrt()).abs() < 1e-12, "{d}");
+        check(&shifted, expect);
+        // Translated: conv(±e_i) + t with t = (0.1, 0, …): nearest facets move by t·n.
+        let mut moved = pts.clone();
+        for p in &mut moved {
+            p[0] += 0.1;
+        }
+        check(&moved, (1.0 - 0.1) / 6f64.sqrt());
+        // Origin outside: minus its distance to the hull (the min-norm point).
+        for p in &mut moved {
+            p[0] += 1.9;
+        }
+        let d = boundary_distance(&moved).unwrap();
+        assert!((d + 1.0).abs() < 1e-12, "{d}");
     }
 
     /// The incremental hull agrees with the enumeration and does not give up on generic

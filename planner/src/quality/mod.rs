@@ -1,10 +1,10 @@
 //! Contact wrenches and grasp quality metrics (reference §7.2-7.3 and §8).
 //!
 //! - [`contact`]: the [`Contact`] type and the deterministic tangent frame.
-//! - [`friction_cone`]: the slip test and the polyhedral friction cone of one contact.
-//! - [`force_closure`]: the two-contact antipodality test (Nguyen).
+//! - [`friction_cone`](mod@friction_cone): the slip test and the polyhedral friction cone of one contact.
+//! - [`force_closure`](mod@force_closure): the two-contact antipodality test (Nguyen).
 //! - [`wrench`]: the wrench set `W` of a grasp (points in R^6).
-//! - [`min_norm`]: the minimum-norm point of a convex hull (Wolfe's algorithm).
+//! - [`min_norm`](mod@min_norm): the minimum-norm point of a convex hull (Wolfe's algorithm).
 //! - [`hull6`]: distance from an interior origin to the boundary of a 6-D hull (exact;
 //!   incremental hull in general position, exhaustive facet enumeration for degenerate
 //!   input; private modules `beneath_beyond` and `facet_enum`).

@@ -1,7 +1,7 @@
 //! The wrench set of a grasp: points in R^6 whose convex hull the metrics examine
 //! (reference §8.2).
 //!
-//! For each contact, for each cone edge `f_j` ([`super::friction_cone`]): the point
+//! For each contact, for each cone edge `f_j` ([`super::friction_cone()`]): the point
 //! `n_mag · [f_j ; ts · (p − com) × f_j]`. With soft fingers, then `2·N` pure torsion points:
 //! first `[0 ; +π r_f² μ ts · n_mag d_i]` for every contact `i`, then the same with `−`.
 //! Two contacts with `N_c = 3` give 10 points; with `N_c = 8`, 20.
