@@ -1,12 +1,14 @@
-//! Incremental (beneath-beyond) convex hull in R^6 for points in general position: the fast
-//! path of [`super::hull6`].
+//! Incremental (beneath-beyond) convex hull in R^6: the fast path of [`super::hull6`].
 //!
 //! Starting from a 7-point simplex, each further point deletes the facets it sees and joins
 //! itself to every horizon ridge (a ridge between a seen and an unseen facet). Facets are
 //! simplices stored with their neighbour across each ridge; the new facets are linked to each
-//! other by matching the 4-faces they share with the new point. Every facet hyperplane is
-//! computed from its own 6 points and oriented away from the centroid of the first simplex
-//! (inside every later hull).
+//! other by matching the 4-faces they share with the new point (a small hash table). Facet
+//! hyperplanes: the first simplex's from its barycentric coordinates (one 6x6 inverse); a
+//! new facet's by turning the seen facet's hyperplane about the ridge until it meets the new
+//! point (a positive combination of the two outward normals). Each is accepted only if it
+//! passes within `1e-13` of its 6 vertices, else recomputed from the vertices (QR) and
+//! oriented away from the first simplex's centroid (inside every later hull).
 //!
 //! Coplanar points (a facet holding more than 6 points: every cone polygon with `N_c >= 4`
 //! is planar, and exactly antipodal box grasps add more) are handled the beneath-beyond way:
@@ -20,7 +22,8 @@ use super::hull6::{TOL_DEP, TOL_SIDE};
 use super::min_norm::{axpy, dot, norm, sub};
 use super::wrench::Wrench;
 
-/// Orientation tests closer to zero than this (relative) mean "degenerate": give up.
+/// A point less than this (relative) but more than `TOL_SIDE` beyond a facet hyperplane is
+/// ambiguous: give up.
 const DANGER: f64 = 1e-9;
 /// No neighbour yet.
 const UNLINKED: u32 = u32::MAX;
@@ -64,6 +67,7 @@ pub(crate) fn min_offset(q: &[Wrench], simplex: &[usize; 7], ws: &mut BbScratch)
     }
     ws.facets.clear();
     ws.alive.clear();
+    let barycentric = simplex_planes(q, simplex);
     for skip in 0..7 {
         let mut v = [0u8; 6];
         let mut nb = [0u32; 6];
@@ -71,7 +75,10 @@ pub(crate) fn min_offset(q: &[Wrench], simplex: &[usize; 7], ws: &mut BbScratch)
             v[slot] = p as u8;
             nb[slot] = j as u32;
         }
-        let (n, b) = plane(q, &v, &centroid)?;
+        let (n, b) = match barycentric.and_then(|planes| accurate(q, &v, planes[skip])) {
+            Some(plane) => plane,
+            None => plane(q, &v, &centroid)?,
+        };
         ws.alive.push(ws.facets.len() as u32);
         ws.facets.push(Facet { v, nb, n, b, seen_by: 0, side: 0.0 });
     }
@@ -138,7 +145,7 @@ fn insert(q: &[Wrench], p: usize, centroid: &Wrench, ws: &mut BbScratch) -> Opti
         }
     }
     // Each 4-face of the horizon (with p) is shared by exactly two new facets: pair them
-    // through a small open-addressing table (keys are non-zero: p > 0 or some vertex is).
+    // through a small open-addressing table (0 = empty: entries hold a facet index >= 7).
     let size = (4 * ws.keys.len()).next_power_of_two();
     ws.table.clear();
     ws.table.resize(size, 0);
@@ -198,7 +205,35 @@ fn rotated(
     for x in &mut n {
         *x /= len;
     }
-    let b = (c * f.b + a * g.b) / len;
+    accurate(q, v, (n, (c * f.b + a * g.b) / len))
+}
+
+/// Outward facet planes of the simplex `q[simplex]` from its barycentric coordinates
+/// (`λ = D⁻¹ (x − x0)`, `D` the edge vectors from `x0`): facet `j` is `λ_j = 0`, facet 0 is
+/// `Σ λ = 1`. `None` if `D` is singular.
+fn simplex_planes(q: &[Wrench], simplex: &[usize; 7]) -> Option<[(Wrench, f64); 7]> {
+    let x0 = q[simplex[0]];
+    let d = nalgebra::Matrix6::from_fn(|r, c| q[simplex[c + 1]][r] - x0[r]);
+    let inv = d.try_inverse()?;
+    let unit = |n: Wrench, b: f64| {
+        let len = norm(&n);
+        (n.map(|x| x / len), b / len)
+    };
+    let mut planes = [([0.0; 6], 0.0); 7];
+    let mut sum = [0.0; 6];
+    for (j, plane) in planes.iter_mut().enumerate().skip(1) {
+        // λ_j >= 0 inside: outward normal −row_j, through x0.
+        let row: Wrench = std::array::from_fn(|c| inv[(j - 1, c)]);
+        axpy(&mut sum, 1.0, &row);
+        let n = row.map(|x| -x);
+        *plane = unit(n, dot(&n, &x0));
+    }
+    planes[0] = unit(sum, 1.0 + dot(&sum, &x0));
+    Some(planes)
+}
+
+/// `plane` if it passes within `1e-13` of every vertex of `v`.
+fn accurate(q: &[Wrench], v: &[u8; 6], (n, b): (Wrench, f64)) -> Option<(Wrench, f64)> {
     let worst = v.iter().map(|&i| (dot(&n, &q[usize::from(i)]) - b).abs()).fold(0.0, f64::max);
     (worst <= 1e-13).then_some((n, b))
 }

@@ -89,27 +89,29 @@ fn initial_simplex(q: &[Wrench]) -> Option<[usize; 7]> {
     };
     let a = far(&q[0]).0;
     let mut chosen = [a; 7];
-    let mut basis = [[0.0; 6]; 6];
-    for rank in 0..6 {
-        let mut best = (usize::MAX, TOL_DEP, [0.0; 6]);
-        for (i, p) in q.iter().enumerate() {
-            let mut v = sub(p, &q[a]);
-            for b in &basis[..rank] {
-                let h = dot(b, &v);
-                for (vi, bi) in v.iter_mut().zip(b) {
-                    *vi -= h * bi;
-                }
-            }
-            let n = norm(&v);
-            if n > best.1 {
-                best = (i, n, v);
-            }
-        }
-        if best.0 == usize::MAX {
+    // Residuals of every point against the span so far, updated one direction at a time
+    // (modified Gram-Schmidt).
+    let mut residual = [[0.0; 6]; MAX_HULL_POINTS];
+    for (r, p) in residual.iter_mut().zip(q) {
+        *r = sub(p, &q[a]);
+    }
+    let residual = &mut residual[..q.len()];
+    for slot in chosen.iter_mut().skip(1) {
+        let (best, len) = residual.iter().enumerate().fold((usize::MAX, TOL_DEP), |acc, (i, r)| {
+            let n = norm(r);
+            if n > acc.1 { (i, n) } else { acc }
+        });
+        if best == usize::MAX {
             return None;
         }
-        basis[rank] = best.2.map(|x| x / best.1);
-        chosen[rank + 1] = best.0;
+        *slot = best;
+        let dir = residual[best].map(|x| x / len);
+        for r in residual.iter_mut() {
+            let h = dot(&dir, r);
+            for (ri, di) in r.iter_mut().zip(&dir) {
+                *ri -= h * di;
+            }
+        }
     }
     Some(chosen)
 }
