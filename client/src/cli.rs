@@ -172,22 +172,22 @@ pub(crate) struct ParamArgs {
     #[arg(long, value_enum, default_value_t = UnitsArg::M)]
     pub(crate) units: UnitsArg,
     /// Maximum gripper opening, m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub(crate) gripper_width: Option<f64>,
     /// Finger length, m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub(crate) finger_length: Option<f64>,
     /// Fingertip thickness along the closing axis, m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub(crate) fingertip_thickness: Option<f64>,
     /// Fingertip width across the closing axis, m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub(crate) fingertip_width: Option<f64>,
     /// How far the fingertips reach past the grasp axis, m.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub(crate) gripper_offset: Option<f64>,
     /// Coulomb friction coefficient.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub(crate) friction: Option<f64>,
     /// Quality metric.
     #[arg(long, value_enum)]
@@ -199,7 +199,7 @@ pub(crate) struct ParamArgs {
     #[arg(long, value_name = "N")]
     pub(crate) samples: Option<usize>,
     /// Centre of mass override, m, in the mesh frame after unit scaling.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_com)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_com, allow_hyphen_values = true)]
     pub(crate) com: Option<[f64; 3]>,
 }
 

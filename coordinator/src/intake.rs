@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use planner::math::Point3;
 use planner::mesh::{LoadOptions, LoadedMesh, Mesh, MeshFormat, MeshHash, load};
-use planner::output::{GraspSet, MeshSummary};
+use planner::output::MeshSummary;
 use planner::params::PlanParams;
 use protocol::msg::{GraspsReply, JobState, MeshBlob, MeshSource, Refusal, Refused, SubmitReply, Submission};
 use protocol::{JobId, ParamsHash, decode, encode};
@@ -141,12 +141,4 @@ fn cached(store: &Store, mesh: &MeshHash, params: &ParamsHash) -> Option<SubmitR
     let GraspsReply::Set(set) = decode::<GraspsReply>(&bytes).ok()? else { return None };
     let job = store.list_grasp_sets(mesh).ok()?.into_iter().find(|e| &e.params_hash == params)?.job;
     Some(SubmitReply::Cached { job, set })
-}
-
-/// Decodes a stored grasp set.
-pub(crate) fn decode_set(bytes: &[u8]) -> Option<GraspSet> {
-    match decode::<GraspsReply>(bytes).ok()? {
-        GraspsReply::Set(s) => Some(*s),
-        _ => None,
-    }
 }

@@ -13,12 +13,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::collision::approach_is_free;
+use crate::collision::gripper_is_free;
 use crate::contacts::close_jaws;
 use crate::gripper::GripperModel;
 use crate::math::{Point3, Vec3};
 use crate::object::ObjectModel;
-use crate::params::{Metric, PlanParams, Settings, SweepMode};
+use crate::params::{Metric, PlanParams, Settings};
 use crate::quality::{QualityConfig, ferrari_canny_l1, force_closure};
 use crate::seed::{Stage, rng_for};
 
@@ -100,22 +100,10 @@ pub struct RobustContext<'a> {
 /// Evaluates `grasps` in order; the output is parallel to the input.
 pub fn robust_chunk(ctx: &RobustContext<'_>, grasps: &[RobustInput]) -> Vec<RobustQuality> {
     let objects = object_samples(ctx.params, ctx.settings);
-    // The perturbed gripper is checked at its final pose only (no approach path).
-    let pose_only = Settings {
-        approach_distance: 0.0,
-        sweep: SweepMode::Exact,
-        crane_offsets: Vec::new(),
-        ..ctx.settings.clone()
-    };
-    grasps.iter().map(|g| robust_one(ctx, &objects, &pose_only, g)).collect()
+    grasps.iter().map(|g| robust_one(ctx, &objects, g)).collect()
 }
 
-fn robust_one(
-    ctx: &RobustContext<'_>,
-    objects: &[ObjectSample],
-    pose_only: &Settings,
-    g: &RobustInput,
-) -> RobustQuality {
+fn robust_one(ctx: &RobustContext<'_>, objects: &[ObjectSample], g: &RobustInput) -> RobustQuality {
     let p = ctx.params;
     let s = ctx.settings;
     let r = &s.robust;
@@ -141,7 +129,7 @@ fn robust_one(
         let center = Point3::from(inv * (center.coords - o.translation));
         let axis = inv * axis;
         let com = ctx.com + o.com_offset;
-        let q = sample_quality(ctx, pose_only, &center, &axis, theta, &com, friction, torque_scaling);
+        let q = sample_quality(ctx, &center, &axis, theta, &com, friction, torque_scaling);
         // Welford update.
         n += 1;
         let delta = q - mean;
@@ -174,7 +162,6 @@ fn robust_one(
 #[allow(clippy::too_many_arguments)]
 fn sample_quality(
     ctx: &RobustContext<'_>,
-    pose_only: &Settings,
     center: &Point3,
     axis: &Vec3,
     theta: f64,
@@ -183,8 +170,9 @@ fn sample_quality(
     torque_scaling: f64,
 ) -> f64 {
     let s = ctx.settings;
+    // The perturbed open gripper is checked at its final pose (not the approach path).
     if s.robust.check_perturbed_collision
-        && !approach_is_free(ctx.object, ctx.gripper, center, axis, theta, pose_only)
+        && !gripper_is_free(ctx.object, ctx.gripper, center, axis, theta)
     {
         return 0.0;
     }

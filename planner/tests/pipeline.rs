@@ -119,11 +119,11 @@ proptest! {
         let params = PlanParams { seed, grasps: 15, ..PlanParams::default() };
         let set = run(&p, &params, Chunking::default(), 2);
         check_invariants(&set, params.gripper.width);
+        let h = [a / 2.0, b / 2.0, c / 2.0];
         for g in &set.grasps {
-            for c in g.contacts {
-                let h = [a / 2.0, b / 2.0, c / 2.0];
-                let on = (0..3).any(|i| (c[i].abs() - h[i]).abs() < 1e-6);
-                prop_assert!(on, "{:?} off the box", c);
+            for p in g.contacts {
+                let on = (0..3).any(|i| (p[i].abs() - h[i]).abs() < 1e-6);
+                prop_assert!(on, "{:?} off the box", p);
             }
         }
     }

@@ -143,7 +143,8 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
             permits.push(p);
         }
         let req = ClaimRequest { worker: shared.cfg.id.clone(), slots: permits.len() as u32, capacity: shared.cfg.slots };
-        let call = rpc::call::<_, ClaimReply>(&shared.session, &shared.cfg.keys.queue_claim(), &req, Duration::from_secs(8));
+        let key = shared.cfg.keys.queue_claim();
+        let call = rpc::call::<_, ClaimReply>(&shared.session, &key, &req, Duration::from_secs(8));
         let reply = tokio::select! {
             _ = stop.wait_for(|s| *s) => return,
             r = call => r,

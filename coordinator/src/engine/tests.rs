@@ -8,7 +8,7 @@ use planner::params::PlanParams;
 use planner::pipeline::PreparedMesh;
 use planner::pipeline::local::{Chunking, plan};
 use planner::shapes::cuboid;
-use protocol::msg::{CompleteReply, CompleteRequest, JobState, Lease, StatusReply, SubmitReply, TaskOutcome, TaskOutput};
+use protocol::msg::{CompleteReply, CompleteRequest, JobState, Lease, RenewRequest, StatusReply, SubmitReply, TaskOutcome, TaskOutput};
 use protocol::{JobId, WorkerId};
 
 use super::*;
@@ -253,7 +253,8 @@ fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() 
     let parked_token = h.token;
     h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
     assert!(h.commands.iter().any(|c| matches!(c, Command::Reply { token, reply: Reply::Claim(cr) } if *token == parked_token && cr.leases.len() == 1)), "the parked claim was not served");
-    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until: h.now + 500 });
+    let wait_until = h.now + 500;
+    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until });
     assert!(r.is_empty());
     let t = h.token;
     h.now += 501;

@@ -17,7 +17,7 @@ pub mod local;
 mod prepare;
 mod sampling;
 
-pub use assemble::{assemble, params_hash};
+pub use assemble::{ALGORITHM_VERSION, assemble, params_hash};
 pub use collide_stage::{CollideResult, collide_chunk, select_free};
 pub use error::PlanError;
 pub use prepare::{PrepareOutput, PreparedMesh, PoseInfo, prepare};
