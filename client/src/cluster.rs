@@ -12,7 +12,7 @@ use planner::mesh::MeshHash;
 use planner::output::GraspSet;
 use protocol::msg::{
     GraspsReply, JobEvent, JobList, JobState, JobStatus, MeshSource, StageProgress, StatusReply,
-    SubmitReply, SubmitRequest, Submission, WorkerList,
+    Submission, SubmitReply, SubmitRequest, WorkerList,
 };
 use protocol::session::{Mode, zenoh_config};
 use protocol::{JobId, KeySpace, ParamsHash, decode, rpc};
@@ -29,12 +29,17 @@ fn usage(e: impl Into<anyhow::Error>) -> Failure {
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
-    tokio::runtime::Builder::new_multi_thread().enable_all().build().context("cannot start the async runtime").map_err(Failure::Usage)
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the async runtime")
+        .map_err(Failure::Usage)
 }
 
 async fn open(c: &ClusterArgs) -> Result<(Session, KeySpace), Failure> {
     let keys = KeySpace::new(&c.prefix).map_err(usage)?;
-    let cfg = zenoh_config(Mode::Client, &[], &c.connect, c.zenoh_config.as_deref(), false).map_err(usage)?;
+    let cfg = zenoh_config(Mode::Client, &[], &c.connect, c.zenoh_config.as_deref(), false)
+        .map_err(usage)?;
     let session = zenoh::open(cfg)
         .await
         .map_err(|e| Failure::Usage(anyhow!("cannot connect to {}: {e}", c.connect.join(", "))))?;
@@ -59,12 +64,20 @@ pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
     runtime()?.block_on(async {
         let (session, keys) = open(&args.cluster).await?;
         let sub = Submission::Plan(SubmitRequest { mesh: MeshSource::Bytes { data, obj }, params });
-        let reply: SubmitReply = rpc::call(&session, &keys.jobs_submit(), &sub, RPC_TIMEOUT).await.map_err(rpc_err)?;
+        let reply: SubmitReply =
+            rpc::call(&session, &keys.jobs_submit(), &sub, RPC_TIMEOUT).await.map_err(rpc_err)?;
         let r = match reply {
             SubmitReply::Refused(r) => {
-                let hint = r.retry_after_ms.map(|ms| format!(" (retry after {ms} ms)")).unwrap_or_default();
+                let hint = r
+                    .retry_after_ms
+                    .map(|ms| format!(" (retry after {ms} ms)"))
+                    .unwrap_or_default();
                 let msg = anyhow!("refused ({}): {}{hint}", r.code.code(), r.message);
-                return Err(if r.code == protocol::msg::Refusal::QueueFull { Failure::Refused(msg) } else { Failure::Refused(msg) });
+                return Err(if r.code == protocol::msg::Refusal::QueueFull {
+                    Failure::Refused(msg)
+                } else {
+                    Failure::Refused(msg)
+                });
             }
             SubmitReply::Cached { job, set } => {
                 eprintln!("cached: grasp set of job {job}");
@@ -79,7 +92,16 @@ pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
                     return Ok(());
                 }
                 eprintln!("job {job} accepted (mesh {mesh_hash})");
-                wait_for(&session, &keys, &job, &mesh_hash, &params_hash, args.out.as_deref(), args.compact).await
+                wait_for(
+                    &session,
+                    &keys,
+                    &job,
+                    &mesh_hash,
+                    &params_hash,
+                    args.out.as_deref(),
+                    args.compact,
+                )
+                .await
             }
         };
         let _ = tokio::time::timeout(Duration::from_secs(2), session.close()).await;
@@ -94,11 +116,16 @@ struct Bars {
 
 impl Bars {
     fn new() -> Bars {
-        Bars { multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()), bars: BTreeMap::new() }
+        Bars {
+            multi: MultiProgress::with_draw_target(ProgressDrawTarget::stderr()),
+            bars: BTreeMap::new(),
+        }
     }
 
     fn update(&mut self, progress: &[StageProgress]) {
-        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ");
+        let style = ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
         for p in progress {
             let bar = self.bars.entry(p.stage.clone()).or_insert_with(|| {
                 let b = self.multi.add(ProgressBar::new(p.total as u64));
@@ -119,9 +146,14 @@ impl Bars {
 }
 
 async fn status(session: &Session, keys: &KeySpace, job: &JobId) -> Result<JobStatus, Failure> {
-    match rpc::call::<_, StatusReply>(session, &keys.job_status(job), &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+    match rpc::call::<_, StatusReply>(session, &keys.job_status(job), &(), RPC_TIMEOUT)
+        .await
+        .map_err(rpc_err)?
+    {
         StatusReply::Status(s) => Ok(s),
-        StatusReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+        StatusReply::Refused(r) => {
+            Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message)))
+        }
     }
 }
 
@@ -134,7 +166,10 @@ async fn wait_for(
     out: Option<&Path>,
     compact: bool,
 ) -> CmdResult {
-    let sub = session.declare_subscriber(keys.job_events(job)).await.map_err(|e| usage(anyhow!("zenoh: {e}")))?;
+    let sub = session
+        .declare_subscriber(keys.job_events(job))
+        .await
+        .map_err(|e| usage(anyhow!("zenoh: {e}")))?;
     let mut bars = Bars::new();
     let started = Instant::now();
     // Events are fire-and-forget: poll the status as well, so a lost event never hangs us.
@@ -174,14 +209,29 @@ async fn wait_for(
     }
     bars.finish();
     let set = fetch_set(session, keys, mesh, params).await?;
-    eprintln!("job {job} done in {:.1} s: {} grasps, {} stable poses", started.elapsed().as_secs_f64(), set.grasps.len(), set.stable_poses.len());
+    eprintln!(
+        "job {job} done in {:.1} s: {} grasps, {} stable poses",
+        started.elapsed().as_secs_f64(),
+        set.grasps.len(),
+        set.stable_poses.len()
+    );
     write_set(&set, out, compact)
 }
 
-async fn fetch_set(session: &Session, keys: &KeySpace, mesh: &MeshHash, params: &ParamsHash) -> Result<GraspSet, Failure> {
-    match rpc::call::<_, GraspsReply>(session, &keys.grasps(mesh, params), &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+async fn fetch_set(
+    session: &Session,
+    keys: &KeySpace,
+    mesh: &MeshHash,
+    params: &ParamsHash,
+) -> Result<GraspSet, Failure> {
+    match rpc::call::<_, GraspsReply>(session, &keys.grasps(mesh, params), &(), RPC_TIMEOUT)
+        .await
+        .map_err(rpc_err)?
+    {
         GraspsReply::Set(s) => Ok(*s),
-        GraspsReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+        GraspsReply::Refused(r) => {
+            Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message)))
+        }
         GraspsReply::List(_) => Err(Failure::Usage(anyhow!("unexpected reply: a list"))),
     }
 }
@@ -191,9 +241,14 @@ pub(crate) fn run_status(args: &JobArgs, cancel: bool) -> CmdResult {
     runtime()?.block_on(async {
         let (session, keys) = open(&args.cluster).await?;
         let key = if cancel { keys.job_cancel(&job) } else { keys.job_status(&job) };
-        match rpc::call::<_, StatusReply>(&session, &key, &(), RPC_TIMEOUT).await.map_err(rpc_err)? {
+        match rpc::call::<_, StatusReply>(&session, &key, &(), RPC_TIMEOUT)
+            .await
+            .map_err(rpc_err)?
+        {
             StatusReply::Status(s) => print_json(&status_json(&s)),
-            StatusReply::Refused(r) => Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message))),
+            StatusReply::Refused(r) => {
+                Err(Failure::Refused(anyhow!("{}: {}", r.code.code(), r.message)))
+            }
         }
     })
 }
@@ -256,7 +311,8 @@ pub(crate) fn run_grasps(args: &GraspsArgs) -> CmdResult {
 pub(crate) fn run_list(c: &ClusterArgs) -> CmdResult {
     runtime()?.block_on(async {
         let (session, keys) = open(c).await?;
-        let l: JobList = rpc::call(&session, &keys.jobs_list(), &(), RPC_TIMEOUT).await.map_err(rpc_err)?;
+        let l: JobList =
+            rpc::call(&session, &keys.jobs_list(), &(), RPC_TIMEOUT).await.map_err(rpc_err)?;
         print_json(&l.jobs.iter().map(status_json).collect::<Vec<_>>())
     })
 }

@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use anyhow::{Context, anyhow};
 use planner::mesh::{Limits, LoadOptions, MeshFormat, load};
-use planner::pipeline::local::{Chunking, StageDone, plan};
 use planner::pipeline::PreparedMesh;
+use planner::pipeline::local::{Chunking, StageDone, plan};
 
 use crate::cli::{HashArgs, PlanArgs};
 use crate::exit::{CmdResult, Failure};
@@ -65,7 +65,11 @@ fn write_output(json: &[u8], out: Option<&Path>) -> CmdResult {
 }
 
 /// Writes a grasp set as JSON to `out` or stdout.
-pub(crate) fn write_set(set: &planner::output::GraspSet, out: Option<&Path>, compact: bool) -> CmdResult {
+pub(crate) fn write_set(
+    set: &planner::output::GraspSet,
+    out: Option<&Path>,
+    compact: bool,
+) -> CmdResult {
     let json = if compact { serde_json::to_vec(set) } else { serde_json::to_vec_pretty(set) }
         .context("cannot encode the grasp set")
         .map_err(Failure::Usage)?;
@@ -73,7 +77,11 @@ pub(crate) fn write_set(set: &planner::output::GraspSet, out: Option<&Path>, com
 }
 
 pub(crate) fn run_hash(args: &HashArgs) -> CmdResult {
-    let opts = LoadOptions { format: format_of(&args.mesh), units: args.units.into(), ..Default::default() };
+    let opts = LoadOptions {
+        format: format_of(&args.mesh),
+        units: args.units.into(),
+        ..Default::default()
+    };
     let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
     let loaded = load(&bytes, &opts)
         .with_context(|| format!("{} was refused", args.mesh.display()))
@@ -91,7 +99,8 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     let params = args.params.to_params();
     params.validate().map_err(|e| Failure::Refused(e.into()))?;
     let start = Instant::now();
-    let opts = LoadOptions { format: format_of(&args.mesh), units: params.units, ..Default::default() };
+    let opts =
+        LoadOptions { format: format_of(&args.mesh), units: params.units, ..Default::default() };
     let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
     let loaded = load(&bytes, &opts)
         .with_context(|| format!("{} was refused", args.mesh.display()))

@@ -19,9 +19,30 @@ fn without_timings(stdout: &[u8]) -> serde_json::Value {
 
 #[test]
 fn plan_local_writes_a_grasp_set_and_is_deterministic_across_thread_counts() {
-    let a = dnaas(&["plan", "example:box", "--local", "--grasps", "15", "--threads", "1", "--seed", "4"]);
+    let a = dnaas(&[
+        "plan",
+        "example:box",
+        "--local",
+        "--grasps",
+        "15",
+        "--threads",
+        "1",
+        "--seed",
+        "4",
+    ]);
     assert_eq!(a.status.code(), Some(0), "{}", stderr(&a));
-    let b = dnaas(&["plan", "example:box", "--local", "--grasps", "15", "--threads", "2", "--seed", "4", "--compact"]);
+    let b = dnaas(&[
+        "plan",
+        "example:box",
+        "--local",
+        "--grasps",
+        "15",
+        "--threads",
+        "2",
+        "--seed",
+        "4",
+        "--compact",
+    ]);
     assert_eq!(b.status.code(), Some(0), "{}", stderr(&b));
     let (va, vb) = (without_timings(&a.stdout), without_timings(&b.stdout));
     assert_eq!(va, vb);
@@ -34,7 +55,17 @@ fn plan_local_writes_a_grasp_set_and_is_deterministic_across_thread_counts() {
 fn out_file_and_profiles() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("g.json");
-    let o = dnaas(&["plan", "example:cylinder", "--local", "--profile", "dnaas", "--grasps", "10", "--out", out.to_str().unwrap()]);
+    let o = dnaas(&[
+        "plan",
+        "example:cylinder",
+        "--local",
+        "--profile",
+        "dnaas",
+        "--grasps",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(o.stdout.is_empty(), "--out must keep stdout empty");
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
@@ -75,7 +106,10 @@ fn usage_and_connection_errors_exit_2() {
     assert_eq!(dnaas(&["plan", "example:box"]).status.code(), Some(2), "plan without --local");
     assert_eq!(dnaas(&["plan", "/no/such/file.obj", "--local"]).status.code(), Some(2));
     assert_eq!(dnaas(&["plan", "example:nothing", "--local"]).status.code(), Some(2));
-    assert_eq!(dnaas(&["plan", "example:box", "--local", "--profile", "fast"]).status.code(), Some(2));
+    assert_eq!(
+        dnaas(&["plan", "example:box", "--local", "--profile", "fast"]).status.code(),
+        Some(2)
+    );
     assert_eq!(dnaas(&["plan", "example:box", "--local", "--com", "1,2"]).status.code(), Some(2));
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let start = std::time::Instant::now();

@@ -44,9 +44,15 @@ pub(crate) struct Gone;
 
 impl EngineHandle {
     /// Sends a request and waits for its reply.
-    pub(crate) async fn call(&self, make: impl FnOnce(Token) -> Event + Send + 'static) -> Result<Reply, Gone> {
+    pub(crate) async fn call(
+        &self,
+        make: impl FnOnce(Token) -> Event + Send + 'static,
+    ) -> Result<Reply, Gone> {
         let (tx, rx) = oneshot::channel();
-        self.tx.send_async(Input::Call(Call { make: Box::new(make), reply: tx })).await.map_err(|_| Gone)?;
+        self.tx
+            .send_async(Input::Call(Call { make: Box::new(make), reply: tx }))
+            .await
+            .map_err(|_| Gone)?;
         rx.await.map_err(|_| Gone)
     }
 
@@ -78,7 +84,11 @@ pub(crate) fn spawn(
             let mut next_token: Token = 0;
             let mut running = true;
             while running {
-                let wait = engine.next_wakeup().map(|t| t.saturating_sub(now())).unwrap_or(100).clamp(1, 100);
+                let wait = engine
+                    .next_wakeup()
+                    .map(|t| t.saturating_sub(now()))
+                    .unwrap_or(100)
+                    .clamp(1, 100);
                 let first = match rx.recv_timeout(Duration::from_millis(wait)) {
                     Ok(i) => Some(i),
                     Err(flume::RecvTimeoutError::Timeout) => None,

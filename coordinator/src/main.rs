@@ -75,17 +75,27 @@ async fn shutdown_signal() {
 async fn run(args: Args) -> anyhow::Result<()> {
     let keys = KeySpace::new(&args.prefix)?;
     let (mode, listen) = if args.connect.is_empty() {
-        let l = if args.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { args.listen.clone() };
+        let l = if args.listen.is_empty() {
+            vec![DEFAULT_ENDPOINT.to_string()]
+        } else {
+            args.listen.clone()
+        };
         (Mode::Router, l)
     } else {
         (Mode::Client, Vec::new())
     };
     let config = zenoh_config(mode, &listen, &args.connect, args.zenoh_config.as_deref(), false)?;
-    let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
     if mode == Mode::Router {
         eprintln!("dnaas-coordinator: routing on {} (db {})", listen.join(", "), args.db.display());
     } else {
-        eprintln!("dnaas-coordinator: connected to {} (db {})", args.connect.join(", "), args.db.display());
+        eprintln!(
+            "dnaas-coordinator: connected to {} (db {})",
+            args.connect.join(", "),
+            args.db.display()
+        );
     }
     let engine = EngineConfig {
         lease_ms: args.lease_ms.max(100),
@@ -112,7 +122,11 @@ fn main() -> ExitCode {
     let args = Args::parse();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")))
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
         .init();
     let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
         Ok(rt) => rt,

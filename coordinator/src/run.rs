@@ -50,7 +50,11 @@ pub enum RunError {
 }
 
 /// Runs the coordinator until `shutdown` resolves.
-pub async fn run(session: Session, cfg: CoordinatorConfig, shutdown: impl Future<Output = ()>) -> Result<(), RunError> {
+pub async fn run(
+    session: Session,
+    cfg: CoordinatorConfig,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), RunError> {
     let db = cfg.db.clone();
     let (store, epoch, recovered) = tokio::task::spawn_blocking(move || -> Result<_, RunError> {
         let (store, outcome) = Store::open(&db)?;
@@ -75,11 +79,15 @@ pub async fn run(session: Session, cfg: CoordinatorConfig, shutdown: impl Future
     })
     .await
     .map_err(|e| RunError::Internal(e.to_string()))??;
-    let resumed = recovered.iter().filter(|e| matches!(e, Event::Recover { record, .. } if !record.state.is_terminal())).count();
+    let resumed = recovered
+        .iter()
+        .filter(|e| matches!(e, Event::Recover { record, .. } if !record.state.is_terminal()))
+        .count();
     tracing::info!(epoch, resumed, db = %cfg.db.display(), "coordinator starting");
 
     let (events_tx, events_rx) = mpsc::unbounded_channel();
-    let (engine, thread) = actor::spawn(Engine::new(cfg.engine.clone(), epoch), store.clone(), events_tx);
+    let (engine, thread) =
+        actor::spawn(Engine::new(cfg.engine.clone(), epoch), store.clone(), events_tx);
     for e in recovered {
         engine.notify(e);
     }
@@ -97,8 +105,13 @@ pub async fn run(session: Session, cfg: CoordinatorConfig, shutdown: impl Future
     let mut workers = Vec::new();
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
     for i in 0..cfg.workers {
-        let threads = if cfg.worker_threads == 0 { (cores / cfg.workers.max(1) as usize).max(1) } else { cfg.worker_threads };
-        let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id())).map_err(|e| RunError::Internal(e.to_string()))?;
+        let threads = if cfg.worker_threads == 0 {
+            (cores / cfg.workers.max(1) as usize).max(1)
+        } else {
+            cfg.worker_threads
+        };
+        let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id()))
+            .map_err(|e| RunError::Internal(e.to_string()))?;
         let wcfg = worker::WorkerConfig {
             id,
             slots: cfg.worker_slots.max(1),

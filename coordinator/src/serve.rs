@@ -5,8 +5,8 @@
 use std::sync::Arc;
 
 use protocol::msg::{
-    ClaimReply, ClaimRequest, CompleteRequest, GraspsReply, JobEvent, Refusal,
-    Refused, RenewRequest, StatusReply, SubmitReply,
+    ClaimReply, ClaimRequest, CompleteRequest, GraspsReply, JobEvent, Refusal, Refused,
+    RenewRequest, StatusReply, SubmitReply,
 };
 use protocol::{JobId, KeySpace, decode, encode};
 use tokio::sync::mpsc;
@@ -57,12 +57,21 @@ fn bad(message: impl Into<String>) -> Refused {
 }
 
 /// Declares `key` as a queryable and serves every query with `handler` in its own task.
-async fn serve<F, Fut>(ctx: &Arc<Ctx>, key: KeyExpr<'static>, handler: F) -> Result<tokio::task::JoinHandle<()>, ZenohError>
+async fn serve<F, Fut>(
+    ctx: &Arc<Ctx>,
+    key: KeyExpr<'static>,
+    handler: F,
+) -> Result<tokio::task::JoinHandle<()>, ZenohError>
 where
     F: Fn(Arc<Ctx>, Query) -> Fut + Send + Sync + 'static,
     Fut: std::future::Future<Output = ()> + Send + 'static,
 {
-    let q = ctx.session.declare_queryable(key.clone()).complete(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let q = ctx
+        .session
+        .declare_queryable(key.clone())
+        .complete(true)
+        .await
+        .map_err(|e| ZenohError(e.to_string()))?;
     let ctx = ctx.clone();
     Ok(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
@@ -73,7 +82,10 @@ where
 }
 
 /// Declares every queryable and subscriber; returns their tasks.
-pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(JobId, JobEvent)>) -> Result<Vec<tokio::task::JoinHandle<()>>, ZenohError> {
+pub(crate) async fn start(
+    ctx: Arc<Ctx>,
+    mut events: mpsc::UnboundedReceiver<(JobId, JobEvent)>,
+) -> Result<Vec<tokio::task::JoinHandle<()>>, ZenohError> {
     let k = ctx.keys.clone();
     let mut tasks = vec![
         serve(&ctx, k.jobs_submit(), handle_submit).await?,
@@ -88,7 +100,13 @@ pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(Jo
         serve(&ctx, k.cluster_workers(), handle_workers).await?,
     ];
     // Worker liveliness.
-    let sub = ctx.session.liveliness().declare_subscriber(k.workers_all()).history(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let sub = ctx
+        .session
+        .liveliness()
+        .declare_subscriber(k.workers_all())
+        .history(true)
+        .await
+        .map_err(|e| ZenohError(e.to_string()))?;
     let c = ctx.clone();
     tasks.push(tokio::spawn(async move {
         while let Ok(s) = sub.recv_async().await {
@@ -130,10 +148,18 @@ async fn handle_submit(ctx: Arc<Ctx>, q: Query) {
             drop(_e);
             match ctx.engine.call(move |token| Event::Submit { token, record }).await {
                 Ok(Reply::Submit(r)) => r,
-                _ => SubmitReply::Refused(Refused { code: Refusal::Internal, message: "the coordinator is shutting down".into(), retry_after_ms: Some(1000) }),
+                _ => SubmitReply::Refused(Refused {
+                    code: Refusal::Internal,
+                    message: "the coordinator is shutting down".into(),
+                    retry_after_ms: Some(1000),
+                }),
             }
         }
-        Err(e) => SubmitReply::Refused(Refused { code: Refusal::Internal, message: format!("intake failed: {e}"), retry_after_ms: None }),
+        Err(e) => SubmitReply::Refused(Refused {
+            code: Refusal::Internal,
+            message: format!("intake failed: {e}"),
+            retry_after_ms: None,
+        }),
     };
     reply(&q, encode(&answer)).await;
 }
@@ -146,7 +172,13 @@ async fn handle_claim(ctx: Arc<Ctx>, q: Query) {
     let wait_until = ctx.now() + ctx.claim_wait_ms;
     let r = ctx
         .engine
-        .call(move |token| Event::Claim { token, worker: req.worker, slots: req.slots, capacity: req.capacity, wait_until })
+        .call(move |token| Event::Claim {
+            token,
+            worker: req.worker,
+            slots: req.slots,
+            capacity: req.capacity,
+            wait_until,
+        })
         .await;
     if let Ok(Reply::Claim(c)) = r {
         reply(&q, encode(&c)).await;

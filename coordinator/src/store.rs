@@ -149,7 +149,11 @@ impl Store {
     }
 
     /// The encoded `GraspSet` for (mesh, params).
-    pub fn get_grasp_set(&self, mesh: &MeshHash, params: &ParamsHash) -> Result<Option<Vec<u8>>, StoreError> {
+    pub fn get_grasp_set(
+        &self,
+        mesh: &MeshHash,
+        params: &ParamsHash,
+    ) -> Result<Option<Vec<u8>>, StoreError> {
         Ok(self.sets.get(set_key(mesh, params))?.map(|v| v.to_vec()))
     }
 
@@ -158,9 +162,12 @@ impl Store {
         let mut out = Vec::new();
         for kv in self.set_meta.scan_prefix(mesh.0) {
             let (k, v) = kv?;
-            let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else { continue };
+            let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else {
+                continue;
+            };
             let Ok(params_hash) = ParamsHash::new(params_hash) else { continue };
-            let meta: SetMeta = decode(&v).map_err(|source| StoreError::Decode { key: "grasp_set_meta".into(), source })?;
+            let meta: SetMeta = decode(&v)
+                .map_err(|source| StoreError::Decode { key: "grasp_set_meta".into(), source })?;
             out.push(GraspSetEntry { params_hash, job: meta.job, created_ms: meta.created_ms });
         }
         Ok(out)
@@ -219,7 +226,12 @@ impl Store {
 
     /// A persistent counter, incremented and flushed: the coordinator's epoch.
     pub fn next_epoch(&self) -> Result<u32, StoreError> {
-        let old = self.db.get("epoch")?.and_then(|v| v.as_ref().try_into().ok()).map(u32::from_le_bytes).unwrap_or(0);
+        let old = self
+            .db
+            .get("epoch")?
+            .and_then(|v| v.as_ref().try_into().ok())
+            .map(u32::from_le_bytes)
+            .unwrap_or(0);
         let new = old.wrapping_add(1);
         self.db.insert("epoch", &new.to_le_bytes())?;
         self.flush()?;

@@ -225,7 +225,8 @@ mod tests {
         let flat: Vec<Point3> =
             (0..20).map(|i| Point3::new(i as f64, (i * i % 7) as f64, 2.0)).collect();
         assert!(matches!(convex_hull(&flat), Err(HullError::Flat { dimension: 2, .. })));
-        let line: Vec<Point3> = (0..20).map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
+        let line: Vec<Point3> =
+            (0..20).map(|i| Point3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
         assert!(matches!(convex_hull(&line), Err(HullError::Flat { dimension: 1, .. })));
         let same = vec![Point3::new(1.0, 2.0, 3.0); 6];
         assert!(matches!(convex_hull(&same), Err(HullError::Flat { dimension: 0, .. })));

@@ -114,9 +114,10 @@ fn robust_one(ctx: &RobustContext<'_>, objects: &[ObjectSample], g: &RobustInput
     for k in 0..cap {
         // Gripper pose perturbation, in the world frame.
         let center = g.center + gaussian3(&mut rng, r.sigma_grasp_translation);
-        let axis = (Rotation3::new(gaussian3(&mut rng, r.sigma_grasp_rotation)) * g.axis)
-            .normalize();
-        let theta = g.approach_angle + rng.sample::<f64, _>(StandardNormal) * r.sigma_grasp_approach;
+        let axis =
+            (Rotation3::new(gaussian3(&mut rng, r.sigma_grasp_rotation)) * g.axis).normalize();
+        let theta =
+            g.approach_angle + rng.sample::<f64, _>(StandardNormal) * r.sigma_grasp_approach;
         let friction = (p.friction
             + rng.sample::<f64, _>(StandardNormal) * r.friction_variance.sqrt())
         .max(0.0);
@@ -181,7 +182,11 @@ fn sample_quality(
     };
     match ctx.params.metric {
         Metric::ForceClosure => {
-            if force_closure(&contacts[0], &contacts[1], friction) { 1.0 } else { 0.0 }
+            if force_closure(&contacts[0], &contacts[1], friction) {
+                1.0
+            } else {
+                0.0
+            }
         }
         Metric::Epsilon => {
             let cfg = QualityConfig {

@@ -80,9 +80,8 @@ fn cube_points_give_twelve_triangles_and_unit_volume() {
 fn subdivided_box_keeps_only_corners() {
     // 3 levels of flat subdivision: every face has hundreds of coplanar points, many of them
     // collinear on the box edges.
-    let m = shapes::subdivide(&shapes::subdivide(&shapes::subdivide(&shapes::cuboid(
-        0.02, 0.04, 0.1,
-    ))));
+    let m =
+        shapes::subdivide(&shapes::subdivide(&shapes::subdivide(&shapes::cuboid(0.02, 0.04, 0.1))));
     let h = convex_hull(&m.vertices).unwrap();
     assert_eq!(h.vertices.len(), 8, "only the corners are extreme");
     assert_eq!(h.triangles.len(), 12);
@@ -118,7 +117,8 @@ fn cylinder_caps_are_fanned_without_the_centre() {
 fn triangle_soup_with_duplicates() {
     // Every face's corners repeated, as in an unwelded STL.
     let m = shapes::icosphere(1.0, 2);
-    let soup: Vec<Point3> = m.faces.iter().flat_map(|f| f.map(|i| m.vertices[i as usize])).collect();
+    let soup: Vec<Point3> =
+        m.faces.iter().flat_map(|f| f.map(|i| m.vertices[i as usize])).collect();
     let h = convex_hull(&soup).unwrap();
     assert_eq!(h.triangles.len(), m.faces.len());
     check_hull(&soup, &h);

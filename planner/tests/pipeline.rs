@@ -38,7 +38,8 @@ fn same_seed_same_bytes_for_any_chunking_and_thread_count() {
             let other = bytes(&run(&p, &params, c, 2));
             assert!(other == reference, "{profile:?}: chunking {i} changed the grasp set");
         }
-        let reseeded = bytes(&run(&p, &PlanParams { seed: 6, ..params.clone() }, Chunking::default(), 2));
+        let reseeded =
+            bytes(&run(&p, &PlanParams { seed: 6, ..params.clone() }, Chunking::default(), 2));
         assert!(reseeded != reference, "{profile:?}: the seed has no effect");
     }
 }
@@ -55,7 +56,10 @@ fn check_invariants(set: &GraspSet, opening: f64) {
         assert!(g.quality.mean <= last, "not sorted by quality");
         last = g.quality.mean;
         assert!(g.quality.samples >= 1);
-        assert!(g.quality.ci95[0] <= g.quality.mean + 1e-12 && g.quality.mean <= g.quality.ci95[1] + 1e-12);
+        assert!(
+            g.quality.ci95[0] <= g.quality.mean + 1e-12
+                && g.quality.mean <= g.quality.ci95[1] + 1e-12
+        );
     }
     let ids: std::collections::BTreeSet<u32> = set.grasps.iter().map(|g| g.id).collect();
     assert_eq!(ids.len(), set.grasps.len(), "duplicate grasp ids");
@@ -145,7 +149,9 @@ fn shared(name: &str) -> Option<Vec<u8>> {
 /// with |up·a| < sin 10°.
 #[test]
 fn dnaas_meshes_respect_the_statistical_oracles() {
-    for (name, width) in [("bar_clamp", 0.06), ("endstop_holder", 0.05), ("spray", 0.05), ("gearbox", 0.05)] {
+    for (name, width) in
+        [("bar_clamp", 0.06), ("endstop_holder", 0.05), ("spray", 0.05), ("gearbox", 0.05)]
+    {
         let Some(bytes) = shared(&format!("dnaas_{name}.obj")) else { return };
         let p = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
         let mut params = PlanParams { profile: Profile::Dnaas, ..PlanParams::default() };
@@ -155,10 +161,20 @@ fn dnaas_meshes_respect_the_statistical_oracles() {
         let bound = std::f64::consts::PI * 0.01f64.powi(2) * 0.5 * 100.0;
         for g in &set.grasps {
             // Friction and torque scaling are perturbed, so allow their spread (3 sigma).
-            assert!(g.quality.mean <= bound * 1.2, "{name}: epsilon {} above the bound", g.quality.mean);
+            assert!(
+                g.quality.mean <= bound * 1.2,
+                "{name}: epsilon {} above the bound",
+                g.quality.mean
+            );
         }
         check_invariants(&set, width);
         let crane: usize = set.stable_poses.iter().map(|p| p.crane_grasps.len()).sum();
-        eprintln!("{name}: {} grasps, best {:.5}, {} crane grasps over {} poses", set.grasps.len(), set.grasps[0].quality.mean, crane, set.stable_poses.len());
+        eprintln!(
+            "{name}: {} grasps, best {:.5}, {} crane grasps over {} poses",
+            set.grasps.len(),
+            set.grasps[0].quality.mean,
+            crane,
+            set.stable_poses.len()
+        );
     }
 }

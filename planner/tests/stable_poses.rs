@@ -26,9 +26,8 @@ fn read_obj(path: &Path) -> Option<(Vec<Point3>, Vec<[u32; 3]>)> {
                 raw.push(Point3::new(c[0], c[1], c[2]));
             }
             Some("f") => {
-                let idx: Vec<u32> = it
-                    .map(|s| s.split('/').next().unwrap().parse::<u32>().unwrap() - 1)
-                    .collect();
+                let idx: Vec<u32> =
+                    it.map(|s| s.split('/').next().unwrap().parse::<u32>().unwrap() - 1).collect();
                 for k in 1..idx.len() - 1 {
                     faces.push([idx[0], idx[k], idx[k + 1]]);
                 }
@@ -204,9 +203,10 @@ fn icospheres() {
     }
     let sphere = shapes::icosphere(0.05, 2).vertices;
     let all = poses_of(&sphere, o, PoseMode::PerTriangle, 0.0);
-    let (lo, hi) = all.poses.iter().fold((1.0f64, 0.0f64), |(lo, hi), p| {
-        (lo.min(p.probability), hi.max(p.probability))
-    });
+    let (lo, hi) = all
+        .poses
+        .iter()
+        .fold((1.0f64, 0.0f64), |(lo, hi), p| (lo.min(p.probability), hi.max(p.probability)));
     assert!((lo - 0.00292).abs() < 1e-5 && (hi - 0.00372).abs() < 1e-5, "{lo} {hi}");
     // DNaaS: the "sphere" failure mode, nothing survives 0.01.
     let per = poses_of(&sphere, o, PoseMode::PerTriangle, 0.01);
@@ -233,7 +233,8 @@ fn cylinder_caps_and_sides() {
         for sign in [1.0, -1.0] {
             assert!((cap(&all, sign) - 0.03556).abs() < 1e-5, "{mode:?}: {}", cap(&all, sign));
         }
-        let sides: f64 = all.poses.iter().filter(|p| p.up.z.abs() < 1e-9).map(|p| p.probability).sum();
+        let sides: f64 =
+            all.poses.iter().filter(|p| p.up.z.abs() < 1e-9).map(|p| p.probability).sum();
         assert!((sides + cap(&all, 1.0) + cap(&all, -1.0) - 1.0).abs() < 1e-12);
     }
     // Merged: each cap is one 32-gon facet, each side one rectangle (11.25° apart: no
@@ -276,7 +277,10 @@ fn fine_icosphere_timing_and_fallback() {
     );
     let t = std::time::Instant::now();
     let per = stable_pose_set(&m.vertices, &hull, &Point3::origin(), PoseMode::PerTriangle, 0.01);
-    eprintln!("icosphere 20480 faces: per-triangle poses {:.2} ms", t.elapsed().as_secs_f64() * 1e3);
+    eprintln!(
+        "icosphere 20480 faces: per-triangle poses {:.2} ms",
+        t.elapsed().as_secs_f64() * 1e3
+    );
     assert!(per.poses.is_empty());
     assert_eq!(per.candidates, 20_480);
     assert!(set.kept_below_threshold && set.poses.len() == merged::FALLBACK_POSES);
@@ -342,8 +346,10 @@ fn reference_poses(name: &str) -> Option<Vec<RefPose>> {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         let q: Vec<f64> = v["quaternion"].as_array()?.iter().map(|c| c.as_f64().unwrap()).collect();
         let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
-        let up = Vec3::new(2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y));
-        let xrow = Vec3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y));
+        let up =
+            Vec3::new(2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y));
+        let xrow =
+            Vec3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y));
         let p = v["probablility"].as_f64()?;
         let tz = v["translation"][2].as_f64()?;
         out.push(RefPose { p, z: tz, up, x: xrow });
@@ -459,7 +465,10 @@ fn dnaas_reference_poses_are_reproduced() {
             fmt(rows.iter().map(|r| r.1).collect()),
         );
         let x_agree = matched.iter().filter(|r| r.5).count();
-        eprintln!("  x axes (PCA, signed) within 5 degrees of the reference: {x_agree}/{}", matched.len());
+        eprintln!(
+            "  x axes (PCA, signed) within 5 degrees of the reference: {x_agree}/{}",
+            matched.len()
+        );
         let all = min_matched == 0;
         let count_ok = if all {
             matched.len() == rows.len() && n_ours == rows.len()

@@ -17,7 +17,9 @@ pub enum CodecError {
     #[error("empty message")]
     Empty,
     /// Written by another format version.
-    #[error("message format version {found} is not supported (this build speaks version {expected})")]
+    #[error(
+        "message format version {found} is not supported (this build speaks version {expected})"
+    )]
     UnknownVersion {
         /// The version byte found.
         found: u8,

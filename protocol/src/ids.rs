@@ -55,10 +55,9 @@ fn validate(kind: &'static str, s: &str) -> Result<(), IdError> {
     if s.len() > MAX_ID_LEN {
         return Err(IdError::TooLong { kind, len: s.len() });
     }
-    if let Some(ch) = s
-        .chars()
-        .find(|c| matches!(c, '/' | '*' | '$' | '#' | '?' | '@') || c.is_whitespace() || c.is_control())
-    {
+    if let Some(ch) = s.chars().find(|c| {
+        matches!(c, '/' | '*' | '$' | '#' | '?' | '@') || c.is_whitespace() || c.is_control()
+    }) {
         return Err(IdError::BadChar { kind, value: s.to_string(), ch });
     }
     Ok(())
@@ -263,7 +262,14 @@ mod tests {
 
     #[test]
     fn stages_round_trip() {
-        for s in [TaskStage::Prepare, TaskStage::Sample(0), TaskStage::Sample(12), TaskStage::Collide, TaskStage::Robust, TaskStage::Noop] {
+        for s in [
+            TaskStage::Prepare,
+            TaskStage::Sample(0),
+            TaskStage::Sample(12),
+            TaskStage::Collide,
+            TaskStage::Robust,
+            TaskStage::Noop,
+        ] {
             assert_eq!(s.to_string().parse::<TaskStage>().unwrap(), s);
         }
         for bad in ["sample-", "sample-x", "sample-+1", "Prepare", "sample-99999999999"] {

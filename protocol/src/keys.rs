@@ -189,7 +189,8 @@ impl KeySpace {
         let shape = || KeyError::Shape { key: key.to_string(), expected: "job" };
         match self.rest(key, "job")?.as_slice() {
             ["jobs", job, what @ ("status" | "events" | "cancel")] => {
-                let job = job.parse().map_err(|source| KeyError::Id { key: key.to_string(), source })?;
+                let job =
+                    job.parse().map_err(|source| KeyError::Id { key: key.to_string(), source })?;
                 Ok((job, what))
             }
             _ => Err(shape()),
@@ -199,7 +200,9 @@ impl KeySpace {
     /// Parses a worker liveliness key.
     pub fn parse_worker(&self, key: &str) -> Result<WorkerId, KeyError> {
         match self.rest(key, "worker")?.as_slice() {
-            ["workers", id] => id.parse().map_err(|source| KeyError::Id { key: key.to_string(), source }),
+            ["workers", id] => {
+                id.parse().map_err(|source| KeyError::Id { key: key.to_string(), source })
+            }
             _ => Err(KeyError::Shape { key: key.to_string(), expected: "worker" }),
         }
     }
@@ -222,7 +225,8 @@ impl KeySpace {
                 if *p == "*" {
                     return Ok((mesh, None));
                 }
-                let params = p.parse().map_err(|source| KeyError::Id { key: key.to_string(), source })?;
+                let params =
+                    p.parse().map_err(|source| KeyError::Id { key: key.to_string(), source })?;
                 Ok((mesh, Some(params)))
             }
             _ => Err(shape()),
@@ -243,20 +247,32 @@ mod tests {
         for ks in [KeySpace::default(), KeySpace::new("lab/cell-3/dnaas").unwrap()] {
             let p = ks.prefix().to_string();
             let job = JobId::new("j-42").unwrap();
-            for stage in [TaskStage::Prepare, TaskStage::Sample(3), TaskStage::Collide, TaskStage::Robust] {
+            for stage in
+                [TaskStage::Prepare, TaskStage::Sample(3), TaskStage::Collide, TaskStage::Robust]
+            {
                 let t = TaskId { job: job.clone(), stage, chunk: 17 };
                 let k = ks.task(&t);
                 assert_eq!(ks.parse_task(k.as_str()).unwrap(), t);
             }
-            for (k, what) in [(ks.job_status(&job), "status"), (ks.job_events(&job), "events"), (ks.job_cancel(&job), "cancel")] {
+            for (k, what) in [
+                (ks.job_status(&job), "status"),
+                (ks.job_events(&job), "events"),
+                (ks.job_cancel(&job), "cancel"),
+            ] {
                 assert_eq!(ks.parse_job(k.as_str()).unwrap(), (job.clone(), what));
             }
             let w = WorkerId::new("host-a.1234").unwrap();
             assert_eq!(ks.parse_worker(ks.worker(&w).as_str()).unwrap(), w);
             assert_eq!(ks.parse_mesh(ks.mesh(&mesh_hash()).as_str()).unwrap(), mesh_hash());
             let ph = ParamsHash::new("c".repeat(64)).unwrap();
-            assert_eq!(ks.parse_grasps(ks.grasps(&mesh_hash(), &ph).as_str()).unwrap(), (mesh_hash(), Some(ph)));
-            assert_eq!(ks.parse_grasps(ks.grasps_of_mesh(&mesh_hash()).as_str()).unwrap(), (mesh_hash(), None));
+            assert_eq!(
+                ks.parse_grasps(ks.grasps(&mesh_hash(), &ph).as_str()).unwrap(),
+                (mesh_hash(), Some(ph))
+            );
+            assert_eq!(
+                ks.parse_grasps(ks.grasps_of_mesh(&mesh_hash()).as_str()).unwrap(),
+                (mesh_hash(), None)
+            );
             assert_eq!(ks.jobs_submit().as_str(), format!("{p}/jobs/submit"));
             assert_eq!(ks.queue_claim().as_str(), format!("{p}/queue/claim"));
             assert_eq!(ks.queue_renew().as_str(), format!("{p}/queue/renew"));
@@ -271,7 +287,13 @@ mod tests {
     #[test]
     fn malformed_keys_are_refused() {
         let ks = KeySpace::default();
-        for bad in ["dnaas/tasks/prepare/j1", "dnaas/tasks/fly/j1/0", "dnaas/tasks/prepare/j1/x", "other/tasks/prepare/j1/0", "dnaas/tasks/prepare/j1/-1"] {
+        for bad in [
+            "dnaas/tasks/prepare/j1",
+            "dnaas/tasks/fly/j1/0",
+            "dnaas/tasks/prepare/j1/x",
+            "other/tasks/prepare/j1/0",
+            "dnaas/tasks/prepare/j1/-1",
+        ] {
             assert!(ks.parse_task(bad).is_err(), "{bad}");
         }
         assert!(ks.parse_mesh("dnaas/meshes/zz").is_err());

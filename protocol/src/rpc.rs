@@ -72,7 +72,12 @@ pub async fn call_raw(
         match reply.result() {
             Ok(sample) => return Ok(sample.payload().to_bytes().into_owned()),
             Err(e) => {
-                last_err = Some(e.payload().try_to_string().map(|s| s.into_owned()).unwrap_or_else(|_| "unreadable error".into()))
+                last_err = Some(
+                    e.payload()
+                        .try_to_string()
+                        .map(|s| s.into_owned())
+                        .unwrap_or_else(|_| "unreadable error".into()),
+                )
             }
         }
     }

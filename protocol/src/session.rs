@@ -37,7 +37,11 @@ pub enum Mode {
 }
 
 fn set(c: &mut zenoh::Config, key: &'static str, value: String) -> Result<(), SessionConfigError> {
-    c.insert_json5(key, &value).map_err(|e| SessionConfigError::Setting { key, value, why: e.to_string() })
+    c.insert_json5(key, &value).map_err(|e| SessionConfigError::Setting {
+        key,
+        value,
+        why: e.to_string(),
+    })
 }
 
 fn json_list(items: &[String]) -> String {
@@ -56,7 +60,10 @@ pub fn zenoh_config(
     wait_for_router: bool,
 ) -> Result<zenoh::Config, SessionConfigError> {
     let mut c = match file {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| SessionConfigError::File { path: p.display().to_string(), why: e.to_string() })?,
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| SessionConfigError::File {
+            path: p.display().to_string(),
+            why: e.to_string(),
+        })?,
         None => {
             let mut c = zenoh::Config::default();
             set(&mut c, "scouting/multicast/enabled", "false".into())?;

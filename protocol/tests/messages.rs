@@ -4,10 +4,10 @@
 use planner::grasp::Grasp;
 use planner::math::{Point3, Vec3};
 use planner::mesh::{MeshHash, MeshReport};
+use planner::params::Metric;
 use planner::params::PlanParams;
 use planner::pipeline::{CollideResult, PoseInfo};
 use planner::robust::{RobustInput, RobustQuality};
-use planner::params::Metric;
 use protocol::msg::*;
 use protocol::{CodecError, JobId, ParamsHash, TaskId, TaskStage, WorkerId, decode, encode};
 use serde::Serialize;
@@ -46,10 +46,19 @@ fn every_message_round_trips() {
     let mesh = MeshHash([7; 32]);
     let ph = ParamsHash::new("0".repeat(64)).unwrap();
     let params = PlanParams { seed: 99, com: Some([0.1, 0.2, 0.3]), ..PlanParams::default() };
-    round_trip(SubmitRequest { mesh: MeshSource::Bytes { data: b"v 0 0 0".to_vec(), obj: true }, params: params.clone() });
+    round_trip(SubmitRequest {
+        mesh: MeshSource::Bytes { data: b"v 0 0 0".to_vec(), obj: true },
+        params: params.clone(),
+    });
     round_trip(SubmitRequest { mesh: MeshSource::Hash(mesh), params: params.clone() });
-    round_trip(SubmitReply::Accepted { job: job(), mesh_hash: mesh, params_hash: ph.clone(), warnings: vec!["open".into()] });
-    let refused = Refused { code: Refusal::QueueFull, message: "full".into(), retry_after_ms: Some(500) };
+    round_trip(SubmitReply::Accepted {
+        job: job(),
+        mesh_hash: mesh,
+        params_hash: ph.clone(),
+        warnings: vec!["open".into()],
+    });
+    let refused =
+        Refused { code: Refusal::QueueFull, message: "full".into(), retry_after_ms: Some(500) };
     round_trip(SubmitReply::Refused(refused.clone()));
     let status = JobStatus {
         job: job(),
@@ -63,26 +72,65 @@ fn every_message_round_trips() {
     round_trip(StatusReply::Status(status.clone()));
     round_trip(StatusReply::Refused(refused.clone()));
     round_trip(JobList { jobs: vec![status] });
-    round_trip(JobEvent::Progress(vec![StageProgress { stage: "robust".into(), done: 1, total: 2 }]));
+    round_trip(JobEvent::Progress(vec![StageProgress {
+        stage: "robust".into(),
+        done: 1,
+        total: 2,
+    }]));
     round_trip(JobEvent::Done { mesh_hash: mesh, params_hash: ph.clone() });
     round_trip(JobEvent::Failed { reason: "flat".into() });
     round_trip(JobEvent::Cancelled);
     let w = WorkerId::new("w-1").unwrap();
     round_trip(ClaimRequest { worker: w.clone(), slots: 2, capacity: 4 });
-    let pose = PoseInfo { probability: 0.5, rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], translation: [0.0, 0.0, 0.01] };
+    let pose = PoseInfo {
+        probability: 0.5,
+        rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        translation: [0.0, 0.0, 0.01],
+    };
     let specs = vec![
         TaskSpec::Prepare { mesh, params: params.clone() },
         TaskSpec::Sample { mesh, params: params.clone(), round: 1, start: 500, end: 1000 },
-        TaskSpec::Collide { mesh, params: params.clone(), poses: vec![pose], items: vec![(3, grasp())] },
-        TaskSpec::Robust { mesh, params: params.clone(), com: [0.0; 3], inputs: vec![RobustInput { id: 0, center: grasp().center, axis: grasp().axis, approach_angle: 0.3 }] },
+        TaskSpec::Collide {
+            mesh,
+            params: params.clone(),
+            poses: vec![pose],
+            items: vec![(3, grasp())],
+        },
+        TaskSpec::Robust {
+            mesh,
+            params: params.clone(),
+            com: [0.0; 3],
+            inputs: vec![RobustInput {
+                id: 0,
+                center: grasp().center,
+                axis: grasp().axis,
+                approach_angle: 0.3,
+            }],
+        },
         TaskSpec::Noop,
     ];
-    round_trip(ClaimReply { leases: specs.into_iter().map(|spec| Lease { task: task(), attempt: 3, lease_ms: 10_000, spec }).collect() });
+    round_trip(ClaimReply {
+        leases: specs
+            .into_iter()
+            .map(|spec| Lease { task: task(), attempt: 3, lease_ms: 10_000, spec })
+            .collect(),
+    });
     round_trip(RenewRequest { worker: w.clone(), leases: vec![(task(), 3)] });
     round_trip(RenewReply { valid: vec![true, false] });
-    let q = RobustQuality { metric: Metric::Epsilon, mean: 0.01, std: 0.001, samples: 10, ci95: [0.009, 0.011], early_stop: false };
+    let q = RobustQuality {
+        metric: Metric::Epsilon,
+        mean: 0.01,
+        std: 0.001,
+        samples: 10,
+        ci95: [0.009, 0.011],
+        early_stop: false,
+    };
     for outcome in [
-        TaskOutcome::Done(TaskOutput::Collide(vec![CollideResult { pool_index: 3, approach_angle: Some(0.5), crane: vec![(1, [0.0, 0.0, -1.0])] }])),
+        TaskOutcome::Done(TaskOutput::Collide(vec![CollideResult {
+            pool_index: 3,
+            approach_angle: Some(0.5),
+            crane: vec![(1, [0.0, 0.0, -1.0])],
+        }])),
         TaskOutcome::Done(TaskOutput::Robust(vec![q])),
         TaskOutcome::Done(TaskOutput::Noop),
         TaskOutcome::Failed { retryable: false, message: "flat mesh".into() },
@@ -90,13 +138,29 @@ fn every_message_round_trips() {
     ] {
         round_trip(CompleteRequest { worker: w.clone(), task: task(), attempt: 1, outcome });
     }
-    for r in [CompleteReply::Accepted, CompleteReply::Stale, CompleteReply::Duplicate, CompleteReply::Unknown] {
+    for r in [
+        CompleteReply::Accepted,
+        CompleteReply::Stale,
+        CompleteReply::Duplicate,
+        CompleteReply::Unknown,
+    ] {
         round_trip(r);
     }
-    round_trip(MeshBlob { hash: mesh, vertices: vec![[0.0, 1.0, 2.0]], faces: vec![[0, 0, 0]], report: MeshReport::default() });
-    round_trip(GraspsReply::List(vec![GraspSetEntry { params_hash: ph, job: job(), created_ms: 5 }]));
+    round_trip(MeshBlob {
+        hash: mesh,
+        vertices: vec![[0.0, 1.0, 2.0]],
+        faces: vec![[0, 0, 0]],
+        report: MeshReport::default(),
+    });
+    round_trip(GraspsReply::List(vec![GraspSetEntry {
+        params_hash: ph,
+        job: job(),
+        created_ms: 5,
+    }]));
     round_trip(GraspsReply::Refused(refused));
-    round_trip(WorkerList { workers: vec![WorkerInfo { worker: w, alive: true, capacity: 2, busy: 1, completed: 7 }] });
+    round_trip(WorkerList {
+        workers: vec![WorkerInfo { worker: w, alive: true, capacity: 2, busy: 1, completed: 7 }],
+    });
 }
 
 #[test]

@@ -15,15 +15,26 @@ use std::time::{Duration, Instant};
 /// Path of a workspace binary built by cargo.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe.parent().and_then(Path::parent).expect("target dir");
+    // Tests run from `target/<profile>/deps/`; binaries (benches) from `target/<profile>/`.
+    let mut dir = exe.parent().expect("target dir");
+    if dir.file_name().is_some_and(|n| n == "deps") {
+        dir = dir.parent().expect("target dir");
+    }
     let p = dir.join(name);
-    assert!(p.exists(), "{} is not built: run `cargo test --workspace` (or `cargo build --workspace`)", p.display());
+    assert!(
+        p.exists(),
+        "{} is not built: run `cargo test --workspace` (or `cargo build --workspace`)",
+        p.display()
+    );
     p
 }
 
 /// A free loopback TCP port (bound, read, released).
 pub fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("free port")
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("free port")
 }
 
 /// Output of a finished command.
@@ -73,7 +84,12 @@ pub fn wait_output(mut child: Child, timeout: Duration, what: &str) -> Output {
 
 /// Sends `signal` (e.g. "KILL", "STOP", "CONT", "TERM") to a process.
 pub fn signal(child: &Child, signal: &str) {
-    let ok = Command::new("kill").arg(format!("-{signal}")).arg(child.id().to_string()).status().map(|s| s.success()).unwrap_or(false);
+    let ok = Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(child.id().to_string())
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
     assert!(ok, "kill -{signal} {} failed", child.id());
 }
 
@@ -99,7 +115,13 @@ impl Default for Cluster {
 impl Cluster {
     /// An empty cluster (nothing started).
     pub fn new() -> Cluster {
-        Cluster { dir: tempfile::tempdir().expect("tempdir"), port: free_port(), coordinator: None, workers: Vec::new(), coordinator_args: Vec::new() }
+        Cluster {
+            dir: tempfile::tempdir().expect("tempdir"),
+            port: free_port(),
+            coordinator: None,
+            workers: Vec::new(),
+            coordinator_args: Vec::new(),
+        }
     }
 
     /// The endpoint everything connects to.
@@ -120,7 +142,11 @@ impl Cluster {
 
     /// Starts the coordinator again with the same arguments, database and port.
     pub fn restart_coordinator(&mut self) {
-        let log = std::fs::OpenOptions::new().create(true).append(true).open(self.path("coordinator.log")).expect("log");
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.path("coordinator.log"))
+            .expect("log");
         let child = Command::new(bin("dnaas-coordinator"))
             .arg("--listen")
             .arg(self.endpoint())
@@ -167,12 +193,23 @@ impl Cluster {
         let i = self.workers.len();
         let log = std::fs::File::create(self.path(&format!("worker-{i}.log"))).expect("log");
         let mut cmd = Command::new(bin("dnaas-worker"));
-        cmd.arg("--connect").arg(self.endpoint()).arg("--id").arg(format!("w{i}")).arg("--threads").arg("1").args(args);
+        cmd.arg("--connect")
+            .arg(self.endpoint())
+            .arg("--id")
+            .arg(format!("w{i}"))
+            .arg("--threads")
+            .arg("1")
+            .args(args);
         cmd.env("RUST_LOG", "info,zenoh=warn");
         for (k, v) in env {
             cmd.env(k, v);
         }
-        let child = cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(log).spawn().expect("spawn worker");
+        let child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .expect("spawn worker");
         self.workers.push(child);
         i
     }

@@ -32,7 +32,8 @@ pub fn spec_mesh(spec: &TaskSpec) -> Option<planner::mesh::MeshHash> {
 /// Computes `spec` on `mesh` (required for every spec but `Noop`). Runs on the current
 /// rayon pool; a panic inside the planner is caught and reported as a non-retryable failure.
 pub fn compute(spec: &TaskSpec, mesh: Option<&PreparedMesh>) -> Result<TaskOutput, TaskFailure> {
-    let need = || TaskFailure { retryable: true, message: "the task's mesh is not available".into() };
+    let need =
+        || TaskFailure { retryable: true, message: "the task's mesh is not available".into() };
     let run = || -> Result<TaskOutput, TaskFailure> {
         match spec {
             TaskSpec::Noop => Ok(TaskOutput::Noop),
@@ -45,7 +46,14 @@ pub fn compute(spec: &TaskSpec, mesh: Option<&PreparedMesh>) -> Result<TaskOutpu
             TaskSpec::Sample { params, round, start, end, .. } => {
                 let m = mesh.ok_or_else(need)?;
                 let settings = params.settings();
-                Ok(TaskOutput::Sample(sample_chunk(&m.object, &m.surface, params, &settings, *round, *start..*end)))
+                Ok(TaskOutput::Sample(sample_chunk(
+                    &m.object,
+                    &m.surface,
+                    params,
+                    &settings,
+                    *round,
+                    *start..*end,
+                )))
             }
             TaskSpec::Collide { params, poses, items, .. } => {
                 let m = mesh.ok_or_else(need)?;
@@ -70,6 +78,9 @@ pub fn compute(spec: &TaskSpec, mesh: Option<&PreparedMesh>) -> Result<TaskOutpu
     };
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
         Ok(r) => r,
-        Err(_) => Err(TaskFailure { retryable: false, message: "the planner panicked on this task (a bug: please report the mesh)".into() }),
+        Err(_) => Err(TaskFailure {
+            retryable: false,
+            message: "the planner panicked on this task (a bug: please report the mesh)".into(),
+        }),
     }
 }

@@ -43,13 +43,17 @@ struct Args {
 }
 
 fn default_id() -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_else(|_| "worker".into());
-    let host: String = host.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '.').collect();
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "worker".into());
+    let host: String =
+        host.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '.').collect();
     format!("{host}-{}", std::process::id())
 }
 
 fn faults_from_env() -> Faults {
-    let delay = std::env::var("DNAAS_TEST_TASK_DELAY_MS").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
+    let delay =
+        std::env::var("DNAAS_TEST_TASK_DELAY_MS").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
     Faults {
         task_delay: Duration::from_millis(delay),
         duplicate_results: std::env::var("DNAAS_TEST_DUPLICATE_RESULTS").is_ok_and(|v| v == "1"),
@@ -74,9 +78,12 @@ async fn shutdown_signal() {
 async fn run(args: Args) -> anyhow::Result<()> {
     let keys = KeySpace::new(&args.prefix)?;
     let id = WorkerId::new(args.id.clone().unwrap_or_else(default_id)).context("invalid --id")?;
-    let config = zenoh_config(Mode::Client, &[], &args.connect, args.zenoh_config.as_deref(), true)?;
+    let config =
+        zenoh_config(Mode::Client, &[], &args.connect, args.zenoh_config.as_deref(), true)?;
     tracing::info!(connect = ?args.connect, "connecting (waits for the router)");
-    let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
     let cfg = WorkerConfig {
         id,
         slots: args.slots.max(1),
@@ -95,7 +102,11 @@ fn main() -> ExitCode {
     let args = Args::parse();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")))
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
         .init();
     let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
         Ok(rt) => rt,

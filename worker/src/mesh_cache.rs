@@ -5,8 +5,8 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use planner::mesh::{LoadedMesh, Mesh, MeshHash};
 use planner::math::Point3;
+use planner::mesh::{LoadedMesh, Mesh, MeshHash};
 use planner::pipeline::PreparedMesh;
 use protocol::msg::MeshBlob;
 use protocol::{KeySpace, rpc};
@@ -55,15 +55,22 @@ impl MeshCache {
         let slot = self.slot(hash);
         let r = slot
             .get_or_try_init(|| async {
-                let blob: MeshBlob = rpc::call(session, &keys.mesh(&hash), &(), Duration::from_secs(30))
-                    .await
-                    .map_err(|e| TaskFailure { retryable: true, message: format!("cannot fetch mesh {hash}: {e}") })?;
+                let blob: MeshBlob =
+                    rpc::call(session, &keys.mesh(&hash), &(), Duration::from_secs(30))
+                        .await
+                        .map_err(|e| TaskFailure {
+                            retryable: true,
+                            message: format!("cannot fetch mesh {hash}: {e}"),
+                        })?;
                 let pool = pool.clone();
                 let (tx, rx) = tokio::sync::oneshot::channel();
                 pool.spawn(move || {
                     let _ = tx.send(prepare_blob(blob, hash));
                 });
-                rx.await.map_err(|_| TaskFailure { retryable: true, message: "compute pool stopped".into() })?
+                rx.await.map_err(|_| TaskFailure {
+                    retryable: true,
+                    message: "compute pool stopped".into(),
+                })?
             })
             .await;
         r.cloned()
@@ -76,7 +83,10 @@ fn prepare_blob(blob: MeshBlob, hash: MeshHash) -> Result<Arc<PreparedMesh>, Tas
         faces: blob.faces,
     };
     if mesh.hash() != hash || blob.hash != hash {
-        return Err(TaskFailure { retryable: true, message: format!("mesh {hash} arrived corrupted (hash mismatch)") });
+        return Err(TaskFailure {
+            retryable: true,
+            message: format!("mesh {hash} arrived corrupted (hash mismatch)"),
+        });
     }
     PreparedMesh::new(LoadedMesh { mesh, report: blob.report })
         .map(Arc::new)

@@ -8,7 +8,10 @@ use std::future::Future;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use protocol::msg::{ClaimReply, ClaimRequest, CompleteReply, CompleteRequest, Lease, RenewReply, RenewRequest, TaskOutcome};
+use protocol::msg::{
+    ClaimReply, ClaimRequest, CompleteReply, CompleteRequest, Lease, RenewReply, RenewRequest,
+    TaskOutcome,
+};
 use protocol::{KeySpace, TaskId, WorkerId, rpc};
 use tokio::sync::{Semaphore, watch};
 use tracing::Instrument;
@@ -75,13 +78,20 @@ pub enum WorkerError {
 fn backoff(attempt: u32) -> Duration {
     let ms = (100u64 << attempt.min(5)).min(2_000);
     // Jitter from the wall clock's sub-second part spreads retries of many workers apart.
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
     let jitter = nanos as u64 % 100;
     Duration::from_millis(ms + jitter)
 }
 
 /// Runs a worker on `session` until `shutdown` resolves.
-pub async fn run(session: Session, cfg: WorkerConfig, shutdown: impl Future<Output = ()>) -> Result<(), WorkerError> {
+pub async fn run(
+    session: Session,
+    cfg: WorkerConfig,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), WorkerError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(cfg.threads)
         .thread_name({
@@ -116,11 +126,23 @@ pub async fn run(session: Session, cfg: WorkerConfig, shutdown: impl Future<Outp
     let total = shared.cfg.slots.max(1);
     let drained = tokio::time::timeout(shared.cfg.drain, slots.acquire_many(total)).await;
     if drained.is_err() {
-        let still: Vec<(TaskId, u32)> = lock(&shared.held).iter().map(|(t, h)| (t.clone(), h.attempt)).collect();
+        let still: Vec<(TaskId, u32)> =
+            lock(&shared.held).iter().map(|(t, h)| (t.clone(), h.attempt)).collect();
         for (task, attempt) in still {
             tracing::warn!(task = %task, "handing back an unfinished lease");
-            let req = CompleteRequest { worker: shared.cfg.id.clone(), task, attempt, outcome: TaskOutcome::Released };
-            let _ = rpc::call::<_, CompleteReply>(&shared.session, &shared.cfg.keys.queue_complete(), &req, Duration::from_secs(2)).await;
+            let req = CompleteRequest {
+                worker: shared.cfg.id.clone(),
+                task,
+                attempt,
+                outcome: TaskOutcome::Released,
+            };
+            let _ = rpc::call::<_, CompleteReply>(
+                &shared.session,
+                &shared.cfg.keys.queue_complete(),
+                &req,
+                Duration::from_secs(2),
+            )
+            .await;
         }
     }
     renewer.abort();
@@ -142,7 +164,11 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
         while let Ok(p) = slots.clone().try_acquire_owned() {
             permits.push(p);
         }
-        let req = ClaimRequest { worker: shared.cfg.id.clone(), slots: permits.len() as u32, capacity: shared.cfg.slots };
+        let req = ClaimRequest {
+            worker: shared.cfg.id.clone(),
+            slots: permits.len() as u32,
+            capacity: shared.cfg.slots,
+        };
         let key = shared.cfg.keys.queue_claim();
         let call = rpc::call::<_, ClaimReply>(&shared.session, &key, &req, Duration::from_secs(8));
         let reply = tokio::select! {
@@ -157,10 +183,13 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
                         tracing::error!("coordinator granted more leases than slots asked for");
                         break;
                     };
-                    *lock(&shared.renew_every) = Duration::from_millis((lease.lease_ms / 3).max(50));
-                    lock(&shared.held).insert(lease.task.clone(), Held { attempt: lease.attempt, lost: false });
+                    *lock(&shared.renew_every) =
+                        Duration::from_millis((lease.lease_ms / 3).max(50));
+                    lock(&shared.held)
+                        .insert(lease.task.clone(), Held { attempt: lease.attempt, lost: false });
                     let s = shared.clone();
-                    let span = tracing::info_span!("task", task = %lease.task, attempt = lease.attempt);
+                    let span =
+                        tracing::info_span!("task", task = %lease.task, attempt = lease.attempt);
                     tokio::spawn(
                         async move {
                             handle_lease(&s, lease).await;
@@ -192,7 +221,11 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
             _ = tokio::time::sleep(every) => {}
             _ = stop.wait_for(|s| *s) => {}
         }
-        let leases: Vec<(TaskId, u32)> = lock(&shared.held).iter().filter(|(_, h)| !h.lost).map(|(t, h)| (t.clone(), h.attempt)).collect();
+        let leases: Vec<(TaskId, u32)> = lock(&shared.held)
+            .iter()
+            .filter(|(_, h)| !h.lost)
+            .map(|(t, h)| (t.clone(), h.attempt))
+            .collect();
         if leases.is_empty() {
             if *stop.borrow() && lock(&shared.held).is_empty() {
                 return;
@@ -200,7 +233,14 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
             continue;
         }
         let req = RenewRequest { worker: shared.cfg.id.clone(), leases: leases.clone() };
-        match rpc::call::<_, RenewReply>(&shared.session, &shared.cfg.keys.queue_renew(), &req, Duration::from_secs(3)).await {
+        match rpc::call::<_, RenewReply>(
+            &shared.session,
+            &shared.cfg.keys.queue_renew(),
+            &req,
+            Duration::from_secs(3),
+        )
+        .await
+        {
             Ok(r) => {
                 let mut held = lock(&shared.held);
                 for ((task, _), ok) in leases.iter().zip(r.valid) {
@@ -219,10 +259,14 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
 
 async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
     let mesh = match spec_mesh(&lease.spec) {
-        Some(h) => match shared.meshes.get(&shared.session, &shared.cfg.keys, &shared.pool, h).await {
-            Ok(m) => Some(m),
-            Err(f) => return TaskOutcome::Failed { retryable: f.retryable, message: f.message },
-        },
+        Some(h) => {
+            match shared.meshes.get(&shared.session, &shared.cfg.keys, &shared.pool, h).await {
+                Ok(m) => Some(m),
+                Err(f) => {
+                    return TaskOutcome::Failed { retryable: f.retryable, message: f.message };
+                }
+            }
+        }
         None => None,
     };
     if !shared.cfg.faults.task_delay.is_zero() {
@@ -244,7 +288,12 @@ async fn handle_lease(shared: &Arc<Shared>, lease: Lease) {
     let started = Instant::now();
     let outcome = compute_task(shared, &lease).await;
     tracing::debug!(ms = started.elapsed().as_millis() as u64, "computed");
-    let req = CompleteRequest { worker: shared.cfg.id.clone(), task: lease.task.clone(), attempt: lease.attempt, outcome };
+    let req = CompleteRequest {
+        worker: shared.cfg.id.clone(),
+        task: lease.task.clone(),
+        attempt: lease.attempt,
+        outcome,
+    };
     let sends = if shared.cfg.faults.duplicate_results { 2 } else { 1 };
     for _ in 0..sends {
         deliver(shared, &req).await;
@@ -261,7 +310,14 @@ async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
         if lock(&shared.held).get(&req.task).is_some_and(|h| h.lost) {
             return;
         }
-        match rpc::call::<_, CompleteReply>(&shared.session, &shared.cfg.keys.queue_complete(), req, Duration::from_secs(10)).await {
+        match rpc::call::<_, CompleteReply>(
+            &shared.session,
+            &shared.cfg.keys.queue_complete(),
+            req,
+            Duration::from_secs(10),
+        )
+        .await
+        {
             Ok(r) => {
                 if r != CompleteReply::Accepted {
                     tracing::info!(task = %req.task, reply = ?r, "result not used");

@@ -11,7 +11,8 @@ fn help_names_the_flags_and_a_bad_id_is_refused() {
     for flag in ["--connect", "--threads", "--slots", "--zenoh-config"] {
         assert!(help.contains(flag), "--help lacks {flag}");
     }
-    let o = Command::new(env!("CARGO_BIN_EXE_dnaas-worker")).args(["--id", "a/b"]).output().unwrap();
+    let o =
+        Command::new(env!("CARGO_BIN_EXE_dnaas-worker")).args(["--id", "a/b"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("'/'"));
 }

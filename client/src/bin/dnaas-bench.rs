@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use planner::mesh::{LoadOptions, LoadedMesh, load, from_triangles};
+use planner::mesh::{LoadOptions, LoadedMesh, from_triangles, load};
 use planner::params::{PlanParams, Profile};
 use planner::pipeline::PreparedMesh;
 use planner::pipeline::local::{Chunking, StageDone, plan};
@@ -54,13 +54,19 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time_plan(prepared: &PreparedMesh, params: &PlanParams, repeat: usize) -> Result<(usize, usize, [f64; 5])> {
+fn time_plan(
+    prepared: &PreparedMesh,
+    params: &PlanParams,
+    repeat: usize,
+) -> Result<(usize, usize, [f64; 5])> {
     let mut runs: Vec<[f64; 5]> = Vec::new();
     let mut counts = (0, 0);
     for _ in 0..repeat.max(1) {
         let start = Instant::now();
         let mut marks = Vec::new();
-        let set = plan(prepared, params, Chunking::default(), |_s: StageDone| marks.push(Instant::now()))?;
+        let set = plan(prepared, params, Chunking::default(), |_s: StageDone| {
+            marks.push(Instant::now())
+        })?;
         let end = Instant::now();
         let mut prev = start;
         let mut t = [0.0; 5];
@@ -101,34 +107,60 @@ fn main() -> Result<()> {
             if level > 0 {
                 mesh = subdivide(&mesh);
             }
-            let loaded: LoadedMesh = from_triangles(mesh.vertices.clone(), mesh.faces.clone(), &LoadOptions::default())?;
+            let loaded: LoadedMesh =
+                from_triangles(mesh.vertices.clone(), mesh.faces.clone(), &LoadOptions::default())?;
             let prepared = PreparedMesh::new(loaded)?;
             let mut params = PlanParams { profile, ..PlanParams::default() };
             params.gripper.width = width;
             let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
             eprintln!("{name} {} faces: {:.0} ms", prepared.mesh.faces.len(), t[4]);
-            rows.push(Row { object: name.into(), profile: pname, faces: prepared.mesh.faces.len(), grasps: g, poses: p, stages: t });
+            rows.push(Row {
+                object: name.into(),
+                profile: pname,
+                faces: prepared.mesh.faces.len(),
+                grasps: g,
+                poses: p,
+                stages: t,
+            });
         }
     }
     for profile in [Profile::Dnaas, Profile::Default] {
         let s = icosphere(0.05, 5);
-        let prepared = PreparedMesh::new(from_triangles(s.vertices, s.faces, &LoadOptions::default())?)?;
+        let prepared =
+            PreparedMesh::new(from_triangles(s.vertices, s.faces, &LoadOptions::default())?)?;
         let params = PlanParams { profile, ..PlanParams::default() };
         let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
         let pn = if profile == Profile::Dnaas { "dnaas" } else { "default" };
-        rows.push(Row { object: "icosphere".into(), profile: pn, faces: prepared.mesh.faces.len(), grasps: g, poses: p, stages: t });
+        rows.push(Row {
+            object: "icosphere".into(),
+            profile: pn,
+            faces: prepared.mesh.faces.len(),
+            grasps: g,
+            poses: p,
+            stages: t,
+        });
     }
-    println!("| object | profile | faces | grasps | poses | prepare ms | sample ms | collide ms | robust ms | total ms |");
+    println!(
+        "| object | profile | faces | grasps | poses | prepare ms | sample ms | collide ms | robust ms | total ms |"
+    );
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in &rows {
         let s = r.stages;
-        println!("| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |", r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]);
+        println!(
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]
+        );
     }
     if let Some(csv) = &args.csv {
-        let mut text = String::from("object,profile,faces,grasps,poses,prepare_ms,sample_ms,collide_ms,robust_ms,total_ms\n");
+        let mut text = String::from(
+            "object,profile,faces,grasps,poses,prepare_ms,sample_ms,collide_ms,robust_ms,total_ms\n",
+        );
         for r in &rows {
             let s = r.stages;
-            text += &format!("{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}\n", r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]);
+            text += &format!(
+                "{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
+                r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]
+            );
         }
         std::fs::write(csv, text).with_context(|| format!("cannot write {}", csv.display()))?;
     }

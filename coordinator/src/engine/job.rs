@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use planner::grasp::Grasp;
 use planner::output::GraspSet;
 use planner::pipeline::local::Chunking;
-use planner::pipeline::{CollideResult, PrepareOutput, SamplingState, assemble, merge_sampling, select_free};
+use planner::pipeline::{
+    CollideResult, PrepareOutput, SamplingState, assemble, merge_sampling, select_free,
+};
 use planner::robust::{RobustInput, RobustQuality};
 use planner::sample::Candidate;
 use protocol::TaskStage;
@@ -85,7 +87,11 @@ impl Pipeline {
         match &self.kind {
             JobKind::Plan { mesh, params, .. } => {
                 self.progress.insert("prepare", (0, 1));
-                vec![(TaskStage::Prepare, 0, TaskSpec::Prepare { mesh: mesh.hash, params: params.clone() })]
+                vec![(
+                    TaskStage::Prepare,
+                    0,
+                    TaskSpec::Prepare { mesh: mesh.hash, params: params.clone() },
+                )]
             }
             JobKind::Noop { tasks } => {
                 self.progress.insert("noop", (0, *tasks));
@@ -98,7 +104,13 @@ impl Pipeline {
     pub(crate) fn progress(&self) -> Vec<StageProgress> {
         let mut out: Vec<StageProgress> = STAGES
             .iter()
-            .filter_map(|s| self.progress.get(s).map(|(d, t)| StageProgress { stage: s.to_string(), done: *d, total: *t }))
+            .filter_map(|s| {
+                self.progress.get(s).map(|(d, t)| StageProgress {
+                    stage: s.to_string(),
+                    done: *d,
+                    total: *t,
+                })
+            })
             .collect();
         if let Some((d, t)) = self.progress.get("noop") {
             out.push(StageProgress { stage: "noop".into(), done: *d, total: *t });
@@ -147,7 +159,10 @@ impl Pipeline {
                     return Err(BadOutput("sample result for a non-sample task".into()));
                 };
                 if round != self.sampling.rounds {
-                    return Err(BadOutput(format!("result of sampling round {round} while round {} runs", self.sampling.rounds)));
+                    return Err(BadOutput(format!(
+                        "result of sampling round {round} while round {} runs",
+                        self.sampling.rounds
+                    )));
                 }
                 if cands.iter().any(|c| c.round != round || c.point < *start || c.point >= *end) {
                     return Err(BadOutput("sample result outside its point range".into()));
@@ -165,8 +180,13 @@ impl Pipeline {
                 Ok(self.collide_tasks())
             }
             (TaskStage::Collide, TaskOutput::Collide(results)) => {
-                let items = self.collide_items.get(chunk as usize).ok_or_else(|| BadOutput("unknown collide chunk".into()))?;
-                if results.len() != items.len() || results.iter().zip(items).any(|(r, (i, _))| r.pool_index != *i) {
+                let items = self
+                    .collide_items
+                    .get(chunk as usize)
+                    .ok_or_else(|| BadOutput("unknown collide chunk".into()))?;
+                if results.len() != items.len()
+                    || results.iter().zip(items).any(|(r, (i, _))| r.pool_index != *i)
+                {
                     return Err(BadOutput("collide result does not match its grasps".into()));
                 }
                 self.bump(stage);
@@ -177,7 +197,10 @@ impl Pipeline {
                 Ok(self.robust_tasks())
             }
             (TaskStage::Robust, TaskOutput::Robust(q)) => {
-                let inputs = self.robust_inputs.get(chunk as usize).ok_or_else(|| BadOutput("unknown robust chunk".into()))?;
+                let inputs = self
+                    .robust_inputs
+                    .get(chunk as usize)
+                    .ok_or_else(|| BadOutput("unknown robust chunk".into()))?;
                 if q.len() != inputs.len() {
                     return Err(BadOutput("robust result does not match its grasps".into()));
                 }
@@ -217,8 +240,10 @@ impl Pipeline {
     fn collide_tasks(&mut self) -> Next {
         let JobKind::Plan { mesh, params, .. } = &self.kind else { return Next::Wait };
         let poses = self.prep.as_ref().map(|p| p.poses.clone()).unwrap_or_default();
-        let items: Vec<(u32, Grasp)> = self.sampling.pool.iter().enumerate().map(|(i, g)| (i as u32, *g)).collect();
-        self.collide_items = items.chunks(self.chunking.collide_per_chunk.max(1)).map(<[_]>::to_vec).collect();
+        let items: Vec<(u32, Grasp)> =
+            self.sampling.pool.iter().enumerate().map(|(i, g)| (i as u32, *g)).collect();
+        self.collide_items =
+            items.chunks(self.chunking.collide_per_chunk.max(1)).map(<[_]>::to_vec).collect();
         self.progress.insert("collide", (0, self.collide_items.len() as u32));
         if self.collide_items.is_empty() {
             return self.robust_tasks();
@@ -228,7 +253,12 @@ impl Pipeline {
                 .iter()
                 .enumerate()
                 .map(|(c, items)| {
-                    let spec = TaskSpec::Collide { mesh: mesh.hash, params: params.clone(), poses: poses.clone(), items: items.clone() };
+                    let spec = TaskSpec::Collide {
+                        mesh: mesh.hash,
+                        params: params.clone(),
+                        poses: poses.clone(),
+                        items: items.clone(),
+                    };
                     (TaskStage::Collide, c as u32, spec)
                 })
                 .collect(),
@@ -238,7 +268,8 @@ impl Pipeline {
     fn robust_tasks(&mut self) -> Next {
         let JobKind::Plan { mesh, params, .. } = &self.kind else { return Next::Wait };
         let (mesh, params) = (mesh.clone(), params.clone());
-        let collide: Vec<CollideResult> = self.collide_results.values().flatten().cloned().collect();
+        let collide: Vec<CollideResult> =
+            self.collide_results.values().flatten().cloned().collect();
         self.free = select_free(&collide, params.grasps);
         let com = self.prep.as_ref().map(|p| p.com).unwrap_or_default();
         let pool = &self.sampling.pool;
@@ -248,10 +279,16 @@ impl Pipeline {
             .enumerate()
             .filter_map(|(id, (pi, theta))| {
                 let g = pool.get(*pi as usize)?;
-                Some(RobustInput { id: id as u32, center: g.center, axis: g.axis, approach_angle: *theta })
+                Some(RobustInput {
+                    id: id as u32,
+                    center: g.center,
+                    axis: g.axis,
+                    approach_angle: *theta,
+                })
             })
             .collect();
-        self.robust_inputs = inputs.chunks(self.chunking.robust_per_chunk.max(1)).map(<[_]>::to_vec).collect();
+        self.robust_inputs =
+            inputs.chunks(self.chunking.robust_per_chunk.max(1)).map(<[_]>::to_vec).collect();
         self.progress.insert("robust", (0, self.robust_inputs.len() as u32));
         if self.robust_inputs.is_empty() {
             return self.finish(&mesh, &params);
@@ -261,18 +298,30 @@ impl Pipeline {
                 .iter()
                 .enumerate()
                 .map(|(c, inputs)| {
-                    let spec = TaskSpec::Robust { mesh: mesh.hash, params: params.clone(), com, inputs: inputs.clone() };
+                    let spec = TaskSpec::Robust {
+                        mesh: mesh.hash,
+                        params: params.clone(),
+                        com,
+                        inputs: inputs.clone(),
+                    };
                     (TaskStage::Robust, c as u32, spec)
                 })
                 .collect(),
         )
     }
 
-    fn finish(&mut self, mesh: &planner::output::MeshSummary, params: &planner::params::PlanParams) -> Next {
+    fn finish(
+        &mut self,
+        mesh: &planner::output::MeshSummary,
+        params: &planner::params::PlanParams,
+    ) -> Next {
         let Some(prep) = &self.prep else { return Next::Wait };
-        let collide: Vec<CollideResult> = self.collide_results.values().flatten().cloned().collect();
-        let qualities: Vec<RobustQuality> = self.robust_results.values().flatten().copied().collect();
-        let set = assemble(mesh, params, prep, &self.sampling.pool, &collide, &self.free, &qualities);
+        let collide: Vec<CollideResult> =
+            self.collide_results.values().flatten().cloned().collect();
+        let qualities: Vec<RobustQuality> =
+            self.robust_results.values().flatten().copied().collect();
+        let set =
+            assemble(mesh, params, prep, &self.sampling.pool, &collide, &self.free, &qualities);
         Next::Finished(Some(Box::new(set)))
     }
 }

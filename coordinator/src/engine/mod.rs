@@ -42,6 +42,9 @@ struct Task {
     leases: u32,
     failures: u32,
     last_error: Option<String>,
+    /// The attempt whose result was accepted (a repeat of it is a duplicate, any other
+    /// attempt's result is stale).
+    done_attempt: Option<u32>,
 }
 
 #[derive(Debug)]
@@ -120,7 +123,11 @@ impl Engine {
 
     /// Tasks waiting for a worker (ready or in backoff).
     pub fn queued_tasks(&self) -> usize {
-        self.jobs.values().flat_map(|j| j.tasks.values()).filter(|t| matches!(t.state, TaskState::Ready | TaskState::Delayed { .. })).count()
+        self.jobs
+            .values()
+            .flat_map(|j| j.tasks.values())
+            .filter(|t| matches!(t.state, TaskState::Ready | TaskState::Delayed { .. }))
+            .count()
     }
 
     /// The earliest time at which [`Engine::tick`] has something to do.
@@ -173,14 +180,20 @@ impl Engine {
             }
             Event::Cancel { token, job } => {
                 let reply = match self.jobs.get_mut(&job) {
-                    None => StatusReply::Refused(Self::refused(Refusal::UnknownJob, format!("no job {job}"))),
+                    None => StatusReply::Refused(Self::refused(
+                        Refusal::UnknownJob,
+                        format!("no job {job}"),
+                    )),
                     Some(j) => {
                         if !j.record.state.is_terminal() {
                             j.record.state = JobState::Cancelled;
                             j.record.error = Some("cancelled by a user".into());
                             let rec = j.record.clone();
                             self.out.push(Command::PersistJob(rec));
-                            self.out.push(Command::Publish { job: job.clone(), event: JobEvent::Cancelled });
+                            self.out.push(Command::Publish {
+                                job: job.clone(),
+                                event: JobEvent::Cancelled,
+                            });
                         }
                         StatusReply::Status(self.status_of(&job))
                     }
@@ -191,12 +204,22 @@ impl Engine {
                 let reply = if self.jobs.contains_key(&job) {
                     StatusReply::Status(self.status_of(&job))
                 } else {
-                    StatusReply::Refused(Self::refused(Refusal::UnknownJob, format!("no job {job}")))
+                    StatusReply::Refused(Self::refused(
+                        Refusal::UnknownJob,
+                        format!("no job {job}"),
+                    ))
                 };
                 self.reply(token, Reply::Status(reply));
             }
             Event::List { token } => {
-                let jobs = self.order.iter().rev().take(200).filter(|j| self.jobs.contains_key(*j)).map(|j| self.status_of(j)).collect();
+                let jobs = self
+                    .order
+                    .iter()
+                    .rev()
+                    .take(200)
+                    .filter(|j| self.jobs.contains_key(*j))
+                    .map(|j| self.status_of(j))
+                    .collect();
                 self.reply(token, Reply::List(JobList { jobs }));
             }
             Event::Workers { token } => {
@@ -244,7 +267,12 @@ impl Engine {
             let expired = matches!(self.task(&task).map(|e| &e.state), Some(TaskState::Leased { attempt: a, deadline, .. }) if *a == attempt && *deadline <= now);
             if expired {
                 tracing::warn!(task = %task, attempt, "lease expired");
-                self.fail_attempt(now, &task, "lease expired (worker lost or too slow)".into(), true);
+                self.fail_attempt(
+                    now,
+                    &task,
+                    "lease expired (worker lost or too slow)".into(),
+                    true,
+                );
             }
         }
         self.serve_parked(now);
@@ -299,7 +327,10 @@ impl Engine {
         if self.active_jobs() >= self.cfg.max_active_jobs {
             let r = Refused {
                 code: Refusal::QueueFull,
-                message: format!("the queue is full ({} jobs queued or running): retry later", self.cfg.max_active_jobs),
+                message: format!(
+                    "the queue is full ({} jobs queued or running): retry later",
+                    self.cfg.max_active_jobs
+                ),
                 retry_after_ms: Some(self.cfg.retry_after_ms),
             };
             self.reply(token, Reply::Submit(SubmitReply::Refused(r)));
@@ -329,7 +360,16 @@ impl Engine {
         let first = pipeline.start();
         let id = record.id.clone();
         self.order.push(id.clone());
-        self.jobs.insert(id.clone(), Job { record, pipeline, tasks: BTreeMap::new(), started: now, stage_done: BTreeMap::new() });
+        self.jobs.insert(
+            id.clone(),
+            Job {
+                record,
+                pipeline,
+                tasks: BTreeMap::new(),
+                started: now,
+                stage_done: BTreeMap::new(),
+            },
+        );
         self.add_tasks(&id, first.clone());
         first
     }
@@ -337,7 +377,17 @@ impl Engine {
     fn add_tasks(&mut self, job: &JobId, tasks: Vec<(TaskStage, u32, TaskSpec)>) {
         let Some(j) = self.jobs.get_mut(job) else { return };
         for (stage, chunk, spec) in tasks {
-            j.tasks.insert((stage, chunk), Task { spec, state: TaskState::Ready, leases: 0, failures: 0, last_error: None });
+            j.tasks.insert(
+                (stage, chunk),
+                Task {
+                    spec,
+                    state: TaskState::Ready,
+                    leases: 0,
+                    failures: 0,
+                    last_error: None,
+                    done_attempt: None,
+                },
+            );
             self.ready.push_back(TaskId { job: job.clone(), stage, chunk });
         }
     }
@@ -387,7 +437,9 @@ impl Engine {
         let lease_ms = self.cfg.lease_ms;
         let Some(entry) = self.task_mut(t) else { return false };
         match &mut entry.state {
-            TaskState::Leased { worker: w, attempt: a, deadline } if w == worker && *a == attempt => {
+            TaskState::Leased { worker: w, attempt: a, deadline }
+                if w == worker && *a == attempt =>
+            {
                 *deadline = now + lease_ms;
                 let d = *deadline;
                 let seq = self.next_seq();
@@ -409,7 +461,10 @@ impl Engine {
                 if let TaskState::Leased { worker: w, attempt, deadline } = &mut t.state {
                     if w == worker && *deadline > grace {
                         *deadline = grace;
-                        shortened.push((TaskId { job: j.record.id.clone(), stage: k.0, chunk: k.1 }, *attempt));
+                        shortened.push((
+                            TaskId { job: j.record.id.clone(), stage: k.0, chunk: k.1 },
+                            *attempt,
+                        ));
                     }
                 }
             }
@@ -422,7 +477,8 @@ impl Engine {
 
     /// Retries the task after a failed attempt, or fails its job.
     fn fail_attempt(&mut self, now: u64, task: &TaskId, why: String, retryable: bool) {
-        let (base, max_delay, max_attempts) = (self.cfg.backoff_base_ms, self.cfg.backoff_max_ms, self.cfg.max_attempts);
+        let (base, max_delay, max_attempts) =
+            (self.cfg.backoff_base_ms, self.cfg.backoff_max_ms, self.cfg.max_attempts);
         let Some(entry) = self.task_mut(task) else { return };
         entry.failures += 1;
         entry.last_error = Some(why.clone());
@@ -462,7 +518,10 @@ impl Engine {
         }
         let Some(entry) = job.tasks.get(&key(&req.task)) else { return CompleteReply::Unknown };
         match &entry.state {
-            TaskState::Done => return CompleteReply::Duplicate,
+            TaskState::Done if entry.done_attempt == Some(req.attempt) => {
+                return CompleteReply::Duplicate;
+            }
+            TaskState::Done => return CompleteReply::Stale,
             TaskState::Leased { attempt, .. } if *attempt == req.attempt => {}
             _ => return CompleteReply::Stale,
         }
@@ -484,6 +543,9 @@ impl Engine {
             TaskOutcome::Done(output) => {
                 match self.accept_output(now, &req.task, output.clone()) {
                     Ok(()) => {
+                        if let Some(e) = self.task_mut(&req.task) {
+                            e.done_attempt = Some(req.attempt);
+                        }
                         self.out.push(Command::PersistResult { task: req.task, output });
                     }
                     Err(why) => self.fail_attempt(now, &req.task, why, true),
@@ -512,7 +574,8 @@ impl Engine {
         };
         job.stage_done.insert(stage, now);
         let progress = job.pipeline.progress();
-        self.out.push(Command::Publish { job: task.job.clone(), event: JobEvent::Progress(progress) });
+        self.out
+            .push(Command::Publish { job: task.job.clone(), event: JobEvent::Progress(progress) });
         match next {
             Next::Wait => {}
             Next::Tasks(t) => self.add_tasks(&task.job, t),
@@ -552,7 +615,10 @@ impl Engine {
             self.out.push(Command::PersistJob(rec.clone()));
             self.out.push(Command::Publish {
                 job: job.clone(),
-                event: JobEvent::Done { mesh_hash: planner::mesh::MeshHash([0; 32]), params_hash: ParamsHash::zero() },
+                event: JobEvent::Done {
+                    mesh_hash: planner::mesh::MeshHash([0; 32]),
+                    params_hash: ParamsHash::zero(),
+                },
             });
         }
     }
@@ -584,7 +650,11 @@ impl Engine {
             }
         }
         // Replayed results are already durable; keep only what finishing the job produced.
-        let cmds: Vec<Command> = self.out.drain(before..).filter(|c| !matches!(c, Command::Publish { event: JobEvent::Progress(_), .. })).collect();
+        let cmds: Vec<Command> = self
+            .out
+            .drain(before..)
+            .filter(|c| !matches!(c, Command::Publish { event: JobEvent::Progress(_), .. }))
+            .collect();
         self.out.extend(cmds);
     }
 }

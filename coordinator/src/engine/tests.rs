@@ -8,14 +8,18 @@ use planner::params::PlanParams;
 use planner::pipeline::PreparedMesh;
 use planner::pipeline::local::{Chunking, plan};
 use planner::shapes::cuboid;
-use protocol::msg::{CompleteReply, CompleteRequest, JobState, Lease, RenewRequest, StatusReply, SubmitReply, TaskOutcome, TaskOutput};
+use protocol::msg::{
+    CompleteReply, CompleteRequest, JobState, Lease, RenewRequest, StatusReply, SubmitReply,
+    TaskOutcome, TaskOutput,
+};
 use protocol::{JobId, WorkerId};
 
 use super::*;
 
 fn mesh() -> PreparedMesh {
     let m = cuboid(0.03, 0.045, 0.1);
-    PreparedMesh::new(from_triangles(m.vertices, m.faces, &LoadOptions::default()).unwrap()).unwrap()
+    PreparedMesh::new(from_triangles(m.vertices, m.faces, &LoadOptions::default()).unwrap())
+        .unwrap()
 }
 
 fn params() -> PlanParams {
@@ -37,7 +41,10 @@ fn record(id: &str, mesh: &PreparedMesh, params: &PlanParams) -> JobRecord {
 }
 
 fn cfg() -> EngineConfig {
-    EngineConfig { chunking: Chunking { points_per_chunk: 1000, collide_per_chunk: 4, robust_per_chunk: 4 }, ..EngineConfig::default() }
+    EngineConfig {
+        chunking: Chunking { points_per_chunk: 1000, collide_per_chunk: 4, robust_per_chunk: 4 },
+        ..EngineConfig::default()
+    }
 }
 
 struct Harness {
@@ -73,14 +80,22 @@ impl Harness {
 
     fn claim(&mut self, worker: &str, slots: u32) -> Vec<Lease> {
         let w = WorkerId::new(worker).unwrap();
-        match self.send(|token| Event::Claim { token, worker: w, slots, capacity: slots, wait_until: 0 }).pop() {
+        match self
+            .send(|token| Event::Claim { token, worker: w, slots, capacity: slots, wait_until: 0 })
+            .pop()
+        {
             Some(Reply::Claim(c)) => c.leases,
             other => panic!("unexpected {other:?}"),
         }
     }
 
     fn complete(&mut self, worker: &str, lease: &Lease, outcome: TaskOutcome) -> CompleteReply {
-        let req = CompleteRequest { worker: WorkerId::new(worker).unwrap(), task: lease.task.clone(), attempt: lease.attempt, outcome };
+        let req = CompleteRequest {
+            worker: WorkerId::new(worker).unwrap(),
+            task: lease.task.clone(),
+            attempt: lease.attempt,
+            outcome,
+        };
         match self.send(|token| Event::Complete { token, req: Box::new(req) }).pop() {
             Some(Reply::Complete(r)) => r,
             other => panic!("unexpected {other:?}"),
@@ -136,14 +151,22 @@ fn engine_result_equals_the_local_plan() {
     let mut h = Harness::new(1);
     let r = h.send(|token| Event::Submit { token, record: record("j1", &m, &p) });
     assert!(matches!(r[0], Reply::Submit(SubmitReply::Accepted { .. })));
-    assert!(matches!(h.commands[0], Command::PersistJob(_)), "the job is persisted before the reply");
+    assert!(
+        matches!(h.commands[0], Command::PersistJob(_)),
+        "the job is persisted before the reply"
+    );
     drive(&mut h, &m, "w1");
     let set = h.finished_set().expect("no grasp set");
     assert_eq!(without_timings(set), without_timings(local(&m, &p)));
     assert_eq!(h.state("j1"), JobState::Done);
     // The Done publication comes after the grasp set is persisted.
-    let persist = h.commands.iter().position(|c| matches!(c, Command::PersistGraspSet { .. })).unwrap();
-    let done = h.commands.iter().position(|c| matches!(c, Command::Publish { event: JobEvent::Done { .. }, .. })).unwrap();
+    let persist =
+        h.commands.iter().position(|c| matches!(c, Command::PersistGraspSet { .. })).unwrap();
+    let done = h
+        .commands
+        .iter()
+        .position(|c| matches!(c, Command::Publish { event: JobEvent::Done { .. }, .. }))
+        .unwrap();
     assert!(persist < done);
 }
 
@@ -174,7 +197,10 @@ fn renewal_keeps_a_lease_alive_and_fails_for_others() {
     let l = h.claim("w", 1).remove(0);
     for _ in 0..5 {
         h.now += cfg().lease_ms / 2;
-        let req = RenewRequest { worker: WorkerId::new("w").unwrap(), leases: vec![(l.task.clone(), l.attempt), (l.task.clone(), l.attempt + 1)] };
+        let req = RenewRequest {
+            worker: WorkerId::new("w").unwrap(),
+            leases: vec![(l.task.clone(), l.attempt), (l.task.clone(), l.attempt + 1)],
+        };
         match h.send(|token| Event::Renew { token, req }).pop() {
             Some(Reply::Renew(r)) => assert_eq!(r.valid, vec![true, false]),
             other => panic!("{other:?}"),
@@ -193,7 +219,11 @@ fn a_deterministic_failure_fails_the_job_at_once_and_others_go_on() {
     h.send(|token| Event::Submit { token, record: record("good", &m, &p) });
     let l = h.claim("w", 1).remove(0);
     assert_eq!(l.task.job.as_str(), "bad");
-    let r = h.complete("w", &l, TaskOutcome::Failed { retryable: false, message: "the mesh is flat".into() });
+    let r = h.complete(
+        "w",
+        &l,
+        TaskOutcome::Failed { retryable: false, message: "the mesh is flat".into() },
+    );
     assert_eq!(r, CompleteReply::Accepted);
     assert_eq!(h.state("bad"), JobState::Failed);
     assert!(h.commands.iter().any(|c| matches!(c, Command::Publish { event: JobEvent::Failed { reason }, .. } if reason.contains("flat"))));
@@ -218,7 +248,11 @@ fn retries_are_bounded_with_exponential_backoff() {
             h.engine.tick(h.now);
         };
         gaps.push(h.now - start);
-        h.complete("w", &l, TaskOutcome::Failed { retryable: true, message: format!("crash {attempt}") });
+        h.complete(
+            "w",
+            &l,
+            TaskOutcome::Failed { retryable: true, message: format!("crash {attempt}") },
+        );
     }
     assert_eq!(h.state("j"), JobState::Failed);
     assert!(gaps[2] > gaps[1] && gaps[3] > gaps[2], "no backoff growth: {gaps:?}");
@@ -248,13 +282,25 @@ fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() 
     let mut h = Harness::new(1);
     let w = WorkerId::new("w").unwrap();
     let wait_until = h.now + 500;
-    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until });
+    let r = h.send(|token| Event::Claim {
+        token,
+        worker: w.clone(),
+        slots: 1,
+        capacity: 1,
+        wait_until,
+    });
     assert!(r.is_empty(), "a claim with no work must park");
     let parked_token = h.token;
     h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
     assert!(h.commands.iter().any(|c| matches!(c, Command::Reply { token, reply: Reply::Claim(cr) } if *token == parked_token && cr.leases.len() == 1)), "the parked claim was not served");
     let wait_until = h.now + 500;
-    let r = h.send(|token| Event::Claim { token, worker: w.clone(), slots: 1, capacity: 1, wait_until });
+    let r = h.send(|token| Event::Claim {
+        token,
+        worker: w.clone(),
+        slots: 1,
+        capacity: 1,
+        wait_until,
+    });
     assert!(r.is_empty());
     let t = h.token;
     h.now += 501;
@@ -306,10 +352,14 @@ fn a_restarted_engine_resumes_from_persisted_results() {
     if let Some(l) = h.claim("w", 1).pop() {
         in_flight = Some(l);
     }
-    let results: Vec<_> = h.commands.iter().filter_map(|c| match c {
-        Command::PersistResult { task, output } => Some((task.clone(), output.clone())),
-        _ => None,
-    }).collect();
+    let results: Vec<_> = h
+        .commands
+        .iter()
+        .filter_map(|c| match c {
+            Command::PersistResult { task, output } => Some((task.clone(), output.clone())),
+            _ => None,
+        })
+        .collect();
     assert!(!results.is_empty());
     let rec = record("j", &m, &p);
     let mut h2 = Harness::new(2);
@@ -339,7 +389,13 @@ fn cancel_stops_a_job_and_drops_its_results() {
 #[test]
 fn noop_jobs_finish_after_all_their_tasks() {
     let mut h = Harness::new(1);
-    let rec = JobRecord { id: JobId::new("n").unwrap(), kind: JobKind::Noop { tasks: 50 }, state: JobState::Queued, error: None, created_ms: 0 };
+    let rec = JobRecord {
+        id: JobId::new("n").unwrap(),
+        kind: JobKind::Noop { tasks: 50 },
+        state: JobState::Queued,
+        error: None,
+        created_ms: 0,
+    };
     h.send(|token| Event::Submit { token, record: rec });
     let mut n = 0;
     loop {
@@ -348,7 +404,10 @@ fn noop_jobs_finish_after_all_their_tasks() {
             break;
         }
         for l in ls {
-            assert_eq!(h.complete("w", &l, TaskOutcome::Done(TaskOutput::Noop)), CompleteReply::Accepted);
+            assert_eq!(
+                h.complete("w", &l, TaskOutcome::Done(TaskOutput::Noop)),
+                CompleteReply::Accepted
+            );
             n += 1;
         }
     }

@@ -101,7 +101,8 @@ impl<'a> Builder<'a> {
         // Pair the 12 half-edges.
         for h in 0..b.edges.len() {
             let (t, hd) = (b.tail(h as u32), b.edges[h].head);
-            if let Some(g) = (0..b.edges.len()).find(|&g| b.tail(g as u32) == hd && b.edges[g].head == t)
+            if let Some(g) =
+                (0..b.edges.len()).find(|&g| b.tail(g as u32) == hd && b.edges[g].head == t)
             {
                 b.edges[h].twin = g as u32;
             }
@@ -369,12 +370,12 @@ impl<'a> Builder<'a> {
                 }
                 MergeRule::WrtLarger => {
                     let (mine, theirs) = (h, self.twin(h));
-                    let (judge, other) = if self.faces[f as usize].area > self.faces[opp as usize].area
-                    {
-                        (mine, theirs)
-                    } else {
-                        (theirs, mine)
-                    };
+                    let (judge, other) =
+                        if self.faces[f as usize].area > self.faces[opp as usize].area {
+                            (mine, theirs)
+                        } else {
+                            (theirs, mine)
+                        };
                     if self.opposite_face_distance(judge) > -tol {
                         merge = true;
                     } else if self.opposite_face_distance(other) > -tol {

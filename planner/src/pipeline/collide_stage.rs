@@ -76,9 +76,5 @@ pub fn collide_chunk(
 /// Keeps the collision-free grasps in pool order, at most `limit`; returns
 /// `(pool index, approach angle)` pairs. Their position in this list is the final grasp id.
 pub fn select_free(results: &[CollideResult], limit: usize) -> Vec<(u32, f64)> {
-    results
-        .iter()
-        .filter_map(|r| r.approach_angle.map(|a| (r.pool_index, a)))
-        .take(limit)
-        .collect()
+    results.iter().filter_map(|r| r.approach_angle.map(|a| (r.pool_index, a))).take(limit).collect()
 }

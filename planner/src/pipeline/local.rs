@@ -5,13 +5,13 @@ use rayon::prelude::*;
 
 use crate::grasp::Grasp;
 use crate::gripper::GripperModel;
+use crate::math::Point3;
 use crate::output::GraspSet;
 use crate::params::PlanParams;
 use crate::pipeline::{
-    CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk,
-    merge_sampling, prepare, select_free,
+    CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk, merge_sampling,
+    prepare, select_free,
 };
-use crate::math::Point3;
 use crate::robust::{RobustContext, RobustInput, RobustQuality, robust_chunk};
 use crate::sample::sample_chunk;
 

@@ -20,5 +20,5 @@ mod sampling;
 pub use assemble::{ALGORITHM_VERSION, assemble, params_hash};
 pub use collide_stage::{CollideResult, collide_chunk, select_free};
 pub use error::PlanError;
-pub use prepare::{PrepareOutput, PreparedMesh, PoseInfo, prepare};
+pub use prepare::{PoseInfo, PrepareOutput, PreparedMesh, prepare};
 pub use sampling::{SamplingState, merge_sampling};

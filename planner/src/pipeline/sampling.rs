@@ -25,7 +25,8 @@ impl SamplingState {
 
     /// Whether another round should run.
     pub fn wants_round(&self, params: &PlanParams, settings: &Settings) -> bool {
-        self.pool.len() < Self::target(params, settings) && self.rounds < settings.max_sampling_rounds
+        self.pool.len() < Self::target(params, settings)
+            && self.rounds < settings.max_sampling_rounds
     }
 }
 

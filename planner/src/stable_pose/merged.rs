@@ -104,7 +104,9 @@ pub(crate) fn facets(ctx: &Context) -> Vec<Facet> {
                     && (nv.dot(&corners[0].coords) - ds).abs() <= COPLANAR_ANGLE * r;
                 let sliver = nv.dot(&ns) >= 0.0
                     && ns != Vec3::zeros()
-                    && corners.iter().all(|p| (ns.dot(&p.coords) - ds).abs() <= SLIVER_DISTANCE * r);
+                    && corners
+                        .iter()
+                        .all(|p| (ns.dot(&p.coords) - ds).abs() <= SLIVER_DISTANCE * r);
                 if aligned || sliver {
                     facet_of[v] = f;
                     members.push(v as u32);
@@ -321,7 +323,9 @@ fn cluster(cands: &[(u32, f64, Vec3)]) -> Vec<(usize, f64)> {
                 for dz in -1..=1 {
                     if let Some(cell) = grid.get(&(kx + dx, ky + dy, kz + dz)) {
                         members.extend(
-                            cell.iter().copied().filter(|&i| !taken[i] && cands[i].2.dot(&up) >= cos),
+                            cell.iter()
+                                .copied()
+                                .filter(|&i| !taken[i] && cands[i].2.dot(&up) >= cos),
                         );
                     }
                 }

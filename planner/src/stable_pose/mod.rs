@@ -87,9 +87,7 @@ pub fn stable_pose_set(
         PoseMode::MergedFacets => merged::poses(&ctx, min_prob),
     };
     set.poses.sort_by(|a, b| {
-        b.probability
-            .total_cmp(&a.probability)
-            .then_with(|| a.facet.first().cmp(&b.facet.first()))
+        b.probability.total_cmp(&a.probability).then_with(|| a.facet.first().cmp(&b.facet.first()))
     });
     set
 }

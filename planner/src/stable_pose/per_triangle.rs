@@ -187,4 +187,3 @@ pub(crate) fn poses(ctx: &Context, min_prob: f64) -> PoseSet {
     }
     set
 }
-

@@ -34,7 +34,8 @@ mod tests {
     #[test]
     fn octant_is_an_eighth_of_the_sphere() {
         let o = Point3::origin();
-        let (x, y, z) = (Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 2.0, 0.0), Point3::new(0.0, 0.0, 3.0));
+        let (x, y, z) =
+            (Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 2.0, 0.0), Point3::new(0.0, 0.0, 3.0));
         assert!((solid_angle(&o, &x, &y, &z) - PI / 2.0).abs() < 1e-15);
         // Orientation does not matter.
         assert!((solid_angle(&o, &x, &z, &y) - PI / 2.0).abs() < 1e-15);
@@ -72,7 +73,12 @@ mod tests {
         let s: f64 = faces.iter().map(|f| triangle_prior(&eye, &t[f[0]], &t[f[1]], &t[f[2]])).sum();
         assert!((s - 1.0).abs() < 1e-14, "{s}");
         let on_plane = Point3::new(5.0, 5.0, 0.0);
-        let flat = solid_angle(&on_plane, &Point3::new(0.0, 0.0, 0.0), &Point3::new(1.0, 0.0, 0.0), &Point3::new(0.0, 1.0, 0.0));
+        let flat = solid_angle(
+            &on_plane,
+            &Point3::new(0.0, 0.0, 0.0),
+            &Point3::new(1.0, 0.0, 0.0),
+            &Point3::new(0.0, 1.0, 0.0),
+        );
         assert_eq!(flat, 0.0);
     }
 }

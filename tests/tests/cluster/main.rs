@@ -13,7 +13,20 @@ const T: Duration = Duration::from_secs(180);
 
 fn submit_wait(c: &Cluster, seed: &str, out: &str) -> dnaas_tests::Output {
     let out = c.path(out);
-    c.client(&["submit", MESH, "--seed", seed, "--grasps", "20", "--wait", "--out", out.to_str().unwrap()], T)
+    c.client(
+        &[
+            "submit",
+            MESH,
+            "--seed",
+            seed,
+            "--grasps",
+            "20",
+            "--wait",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        T,
+    )
 }
 
 fn local(c: &Cluster, seed: &str) -> serde_json::Value {
@@ -42,7 +55,8 @@ fn cluster_result_equals_plan_local_with_one_and_three_workers() {
     // Work was spread: at least two workers completed tasks.
     let w = c.client(&["workers"], T);
     let v: serde_json::Value = serde_json::from_str(&w.stdout).unwrap();
-    let busy = v.as_array().unwrap().iter().filter(|w| w["completed"].as_u64().unwrap_or(0) > 0).count();
+    let busy =
+        v.as_array().unwrap().iter().filter(|w| w["completed"].as_u64().unwrap_or(0) > 0).count();
     assert!(busy >= 2, "only {busy} worker(s) did any work: {}", w.stdout);
 }
 
@@ -55,9 +69,25 @@ fn embedded_workers_and_cache_hits_by_request_and_by_mesh_hash_also_after_restar
     assert_same(&c, "3", "a.json");
     let again = submit_wait(&c, "3", "b.json");
     assert_eq!(again.code(), 0);
-    assert!(again.stderr.contains("cached"), "second submission was not a cache hit: {}", again.stderr);
+    assert!(
+        again.stderr.contains("cached"),
+        "second submission was not a cache hit: {}",
+        again.stderr
+    );
     assert_eq!(read_set(&c.path("a.json")), read_set(&c.path("b.json")));
-    let hash = c.client(&["hash", MESH], T).stdout.trim().to_string();
+    let hash = wait_output(
+        std::process::Command::new(dnaas_tests::bin("dnaas"))
+            .args(["hash", MESH])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+        T,
+        "dnaas hash",
+    )
+    .stdout
+    .trim()
+    .to_string();
     assert_eq!(hash.len(), 64);
     let out = c.path("by-hash.json");
     let o = c.client(&["grasps", "--mesh-hash", &hash, "--out", out.to_str().unwrap()], T);
@@ -85,13 +115,26 @@ fn sigkill_of_a_worker_mid_job_loses_nothing() {
     c.start_worker(&slow, &[]);
     c.start_worker(&slow, &[]);
     let out = c.path("k.json");
-    let child = c.spawn_client(&["submit", MESH, "--seed", "4", "--grasps", "20", "--wait", "--out", out.to_str().unwrap()]);
+    let child = c.spawn_client(&[
+        "submit",
+        MESH,
+        "--seed",
+        "4",
+        "--grasps",
+        "20",
+        "--wait",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     std::thread::sleep(Duration::from_millis(1500));
     signal(&c.workers[0], "KILL");
     let o = wait_output(child, T, "submit");
     assert_eq!(o.code(), 0, "{}", o.stderr);
     assert_same(&c, "4", "k.json");
-    assert!(c.coordinator_log().contains("worker left"), "the coordinator did not see the worker die");
+    assert!(
+        c.coordinator_log().contains("worker left"),
+        "the coordinator did not see the worker die"
+    );
 }
 
 #[test]
@@ -100,7 +143,17 @@ fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
     c.start_coordinator(&["--workers", "0", "--lease-ms", "1000"]);
     let paused = c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "400")], &["--slots", "1"]);
     let out = c.path("s.json");
-    let child = c.spawn_client(&["submit", MESH, "--seed", "5", "--grasps", "20", "--wait", "--out", out.to_str().unwrap()]);
+    let child = c.spawn_client(&[
+        "submit",
+        MESH,
+        "--seed",
+        "5",
+        "--grasps",
+        "20",
+        "--wait",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     // Let it take a lease, then freeze it well past the lease; another worker finishes.
     std::thread::sleep(Duration::from_millis(1200));
     signal(&c.workers[paused], "STOP");
@@ -111,7 +164,11 @@ fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
     // Its in-flight result arrives late and is refused by attempt number.
     let deadline = Instant::now() + Duration::from_secs(30);
     while !c.worker_log(paused).contains("Stale") && !c.worker_log(paused).contains("lease lost") {
-        assert!(Instant::now() < deadline, "the paused worker's late result was not rejected:\n{}", c.worker_log(paused));
+        assert!(
+            Instant::now() < deadline,
+            "the paused worker's late result was not rejected:\n{}",
+            c.worker_log(paused)
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     assert_same(&c, "5", "s.json");
@@ -121,11 +178,30 @@ fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
 fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
     let mut c = Cluster::new();
     c.start_coordinator(&["--workers", "0"]);
-    c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "100")], &[]);
+    c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "300")], &[]);
     let o = c.client(&["submit", MESH, "--seed", "6", "--grasps", "20"], T);
     assert_eq!(o.code(), 0, "{}", o.stderr);
     let job = o.stdout.trim().to_string();
-    std::thread::sleep(Duration::from_millis(2000));
+    // Kill it once some task is done but the job is not (every task takes at least 300 ms).
+    let deadline = Instant::now() + T;
+    loop {
+        let s = c.client(&["status", &job], T);
+        let v: serde_json::Value = serde_json::from_str(&s.stdout).unwrap_or_default();
+        assert_ne!(
+            v["state"].as_str(),
+            Some("done"),
+            "the job finished before the kill: {}",
+            s.stdout
+        );
+        let progressed = v["progress"]
+            .as_array()
+            .is_some_and(|a| a.iter().any(|p| p["done"].as_u64().unwrap_or(0) > 0));
+        if progressed {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no progress: {}", s.stdout);
+        std::thread::sleep(Duration::from_millis(50));
+    }
     c.kill_coordinator();
     std::thread::sleep(Duration::from_millis(300));
     c.restart_coordinator();
@@ -147,7 +223,11 @@ fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
     let o = c.client(&["grasps", "--job", &job, "--out", out.to_str().unwrap()], T);
     assert_eq!(o.code(), 0, "{}", o.stderr);
     assert_same(&c, "6", "r.json");
-    assert!(c.coordinator_log().contains("resumed=1"), "the restart did not resume the job:\n{}", c.coordinator_log());
+    assert!(
+        c.coordinator_log().contains("resumed=1"),
+        "the restart did not resume the job:\n{}",
+        c.coordinator_log()
+    );
 }
 
 #[test]
@@ -158,7 +238,11 @@ fn duplicate_result_delivery_is_harmless() {
     let o = submit_wait(&c, "7", "d.json");
     assert_eq!(o.code(), 0, "{}", o.stderr);
     assert_same(&c, "7", "d.json");
-    assert!(c.worker_log(w).contains("Duplicate"), "no duplicate was delivered:\n{}", c.worker_log(w));
+    assert!(
+        c.worker_log(w).contains("Duplicate"),
+        "no duplicate was delivered:\n{}",
+        c.worker_log(w)
+    );
 }
 
 #[test]
@@ -168,7 +252,17 @@ fn twenty_concurrent_jobs_all_finish() {
     let children: Vec<_> = (0..20)
         .map(|i| {
             let out = c.path(&format!("c{i}.json"));
-            c.spawn_client(&["submit", "example:tetrahedron", "--seed", &i.to_string(), "--grasps", "5", "--wait", "--out", out.to_str().unwrap()])
+            c.spawn_client(&[
+                "submit",
+                "example:tetrahedron",
+                "--seed",
+                &i.to_string(),
+                "--grasps",
+                "5",
+                "--wait",
+                "--out",
+                out.to_str().unwrap(),
+            ])
         })
         .collect();
     for (i, ch) in children.into_iter().enumerate() {
@@ -185,9 +279,20 @@ fn a_mesh_that_fails_deterministically_fails_fast_without_stalling_others() {
     c.start_coordinator(&["--workers", "2"]);
     // A flat square: it parses and validates (with warnings) but has no 3-D hull.
     let flat = c.path("flat.obj");
-    std::fs::write(&flat, "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n").unwrap();
+    std::fs::write(&flat, "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n")
+        .unwrap();
     let good_out = c.path("g.json");
-    let good = c.spawn_client(&["submit", MESH, "--seed", "8", "--grasps", "20", "--wait", "--out", good_out.to_str().unwrap()]);
+    let good = c.spawn_client(&[
+        "submit",
+        MESH,
+        "--seed",
+        "8",
+        "--grasps",
+        "20",
+        "--wait",
+        "--out",
+        good_out.to_str().unwrap(),
+    ]);
     let start = Instant::now();
     let o = c.client(&["submit", flat.to_str().unwrap(), "--wait"], T);
     assert_eq!(o.code(), 1, "{}", o.stderr);
@@ -225,7 +330,8 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
         // Submit a burst, collect acknowledgements, kill -9 while jobs are being written.
         for k in 0..4u64 {
             let seed = (round * 10 + k).to_string();
-            let o = c.client(&["submit", "example:tetrahedron", "--seed", &seed, "--grasps", "5"], T);
+            let o =
+                c.client(&["submit", "example:tetrahedron", "--seed", &seed, "--grasps", "5"], T);
             if o.code() == 0 {
                 accepted.push(o.stdout.trim().to_string());
             }
@@ -233,7 +339,8 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
         std::thread::sleep(Duration::from_millis(300 + 250 * round));
         for job in &accepted {
             let s = c.client(&["status", job], Duration::from_secs(20));
-            if s.code() == 0 && s.stdout.contains("\"done\"") && !done.iter().any(|(j, _)| j == job) {
+            if s.code() == 0 && s.stdout.contains("\"done\"") && !done.iter().any(|(j, _)| j == job)
+            {
                 let out = c.path(&format!("{job}.json"));
                 let g = c.client(&["grasps", "--job", job, "--out", out.to_str().unwrap()], T);
                 if g.code() == 0 {

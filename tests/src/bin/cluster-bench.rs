@@ -1,0 +1,274 @@
+//! `cluster-bench`: the queue and cache figures of issue 3, with real processes on loopback.
+//!
+//! 1. Coordinator round trips: a no-op job of `--noop-tasks` tasks through a coordinator
+//!    with no in-process workers and 1, 2 and 4 `dnaas-worker` processes; leases+results/s.
+//! 2. The 72,704-face request (the endstop holder subdivided 4 times, `dnaas` profile):
+//!    `dnaas submit --wait` to the embedded cluster vs `dnaas plan --local`, whole-command
+//!    wall time, median of `--repeat` runs with distinct seeds (so none is a cache hit).
+//! 3. A cached grasp set read over zenoh by (mesh hash, params hash) and by mesh hash
+//!    (list, then set): p50 and p99 of `--reads` reads.
+//!
+//! Binaries are taken from the same folder as this one (`cargo build --release --workspace`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Parser;
+use dnaas_tests::{Cluster, read_set};
+use planner::mesh::{LoadOptions, MeshHash, load};
+use planner::shapes::subdivide;
+use protocol::msg::{GraspsReply, JobState, StatusReply, Submission, SubmitReply};
+use protocol::session::{Mode, zenoh_config};
+use protocol::{JobId, KeySpace, ParamsHash, rpc};
+
+/// Queue, embedded-cluster and cached-read benchmarks.
+#[derive(Debug, Parser)]
+struct Args {
+    /// Folder holding dnaas_endstop_holder.obj.
+    #[arg(long, default_value = "../shared/meshes")]
+    meshes: PathBuf,
+    /// Tasks of each no-op job.
+    #[arg(long, default_value_t = 20_000)]
+    noop_tasks: u32,
+    /// Worker process counts for the no-op runs.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+    workers: Vec<usize>,
+    /// Slots of each no-op worker.
+    #[arg(long, default_value_t = 16)]
+    slots: u32,
+    /// Runs of the 72k request in each mode.
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Cached reads timed.
+    #[arg(long, default_value_t = 1000)]
+    reads: usize,
+    /// Skip the 72k comparison.
+    #[arg(long)]
+    no_plan: bool,
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+async fn session(endpoint: &str) -> Result<zenoh::Session> {
+    let cfg = zenoh_config(Mode::Client, &[], &[endpoint.to_string()], None, false)?;
+    zenoh::open(cfg).await.map_err(|e| anyhow!("zenoh: {e}"))
+}
+
+async fn wait_done(
+    s: &zenoh::Session,
+    keys: &KeySpace,
+    job: &JobId,
+    limit: Duration,
+) -> Result<()> {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        match rpc::call::<_, StatusReply>(s, &keys.job_status(job), &(), Duration::from_secs(10))
+            .await?
+        {
+            StatusReply::Status(st) if st.state == JobState::Done => return Ok(()),
+            StatusReply::Status(st) if st.state.is_terminal() => {
+                bail!("job ended {:?}: {:?}", st.state, st.error)
+            }
+            StatusReply::Status(_) => tokio::time::sleep(Duration::from_millis(5)).await,
+            StatusReply::Refused(r) => bail!("status refused: {}", r.message),
+        }
+    }
+    bail!("job {job} not done after {limit:?}")
+}
+
+async fn noop_runs(args: &Args) -> Result<()> {
+    println!("## Coordinator round trips (no-op tasks, {} per job)\n", args.noop_tasks);
+    println!("| worker processes | slots each | tasks | seconds | leases+results per s |");
+    println!("|---:|---:|---:|---:|---:|");
+    for &n in &args.workers {
+        let mut c = Cluster::new();
+        c.start_coordinator(&["--workers", "0"]);
+        let slots = args.slots.to_string();
+        for _ in 0..n {
+            c.start_worker(&[], &["--slots", &slots]);
+        }
+        let s = session(&c.endpoint()).await?;
+        let keys = KeySpace::new("dnaas")?;
+        // Wait until every worker is registered (a warm-up job of one task per slot).
+        let warm = submit_noop(&s, &keys, n as u32 * args.slots).await?;
+        wait_done(&s, &keys, &warm, Duration::from_secs(60)).await?;
+        let start = Instant::now();
+        let job = submit_noop(&s, &keys, args.noop_tasks).await?;
+        wait_done(&s, &keys, &job, Duration::from_secs(600)).await?;
+        let secs = start.elapsed().as_secs_f64();
+        println!(
+            "| {n} | {} | {} | {secs:.2} | {:.0} |",
+            args.slots,
+            args.noop_tasks,
+            args.noop_tasks as f64 / secs
+        );
+        drop(s);
+    }
+    println!();
+    Ok(())
+}
+
+async fn submit_noop(s: &zenoh::Session, keys: &KeySpace, tasks: u32) -> Result<JobId> {
+    match rpc::call::<_, SubmitReply>(
+        s,
+        &keys.jobs_submit(),
+        &Submission::Noop { tasks },
+        Duration::from_secs(10),
+    )
+    .await?
+    {
+        SubmitReply::Accepted { job, .. } => Ok(job),
+        other => bail!("no-op job not accepted: {other:?}"),
+    }
+}
+
+fn write_72k(meshes: &Path, out: &Path) -> Result<()> {
+    let path = meshes.join("dnaas_endstop_holder.obj");
+    let bytes = std::fs::read(&path).with_context(|| {
+        format!("{} (run from the project root with ../shared beside it)", path.display())
+    })?;
+    let mut mesh = load(&bytes, &LoadOptions::default())?.mesh;
+    for _ in 0..4 {
+        mesh = subdivide(&mesh);
+    }
+    if mesh.faces.len() != 72_704 {
+        bail!("subdivided endstop has {} faces, not 72,704", mesh.faces.len());
+    }
+    std::fs::write(out, mesh.to_obj())?;
+    Ok(())
+}
+
+fn timed(cmd: &mut Command) -> Result<f64> {
+    let start = Instant::now();
+    let o = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).output()?;
+    if !o.status.success() {
+        bail!("{cmd:?} failed: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    Ok(start.elapsed().as_secs_f64())
+}
+
+async fn plan_runs(args: &Args) -> Result<()> {
+    let mut c = Cluster::new();
+    let mesh = c.path("endstop_72704.obj");
+    write_72k(&args.meshes, &mesh)?;
+    c.start_coordinator(&["--workers", "2"]);
+    let dnaas = dnaas_tests::bin("dnaas");
+    let (mut local, mut cluster) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for r in 0..args.repeat.max(1) {
+        let seed = (1000 + r).to_string();
+        let lo = c.path(&format!("local-{r}.json"));
+        let cl = c.path(&format!("cluster-{r}.json"));
+        let common = ["--profile", "dnaas", "--seed", &seed];
+        local.push(timed(
+            Command::new(&dnaas)
+                .arg("plan")
+                .arg(&mesh)
+                .arg("--local")
+                .args(common)
+                .arg("--out")
+                .arg(&lo),
+        )?);
+        cluster.push(timed(
+            Command::new(&dnaas)
+                .arg("submit")
+                .arg(&mesh)
+                .args(common)
+                .arg("--wait")
+                .arg("--out")
+                .arg(&cl)
+                .arg("--connect")
+                .arg(c.endpoint()),
+        )?);
+        if read_set(&lo) != read_set(&cl) {
+            bail!("seed {seed}: the cluster's grasp set differs from plan --local");
+        }
+        last = Some(cl);
+    }
+    let (l, k) = (median(local), median(cluster));
+    println!(
+        "## 72,704-face endstop holder, dnaas profile (median of {}, whole command)\n",
+        args.repeat
+    );
+    println!("| mode | seconds |");
+    println!("|---|---:|");
+    println!("| dnaas plan --local (2 threads) | {l:.3} |");
+    println!("| dnaas submit --wait (embedded, 2 workers) | {k:.3} |");
+    println!("| ratio cluster / local | {:.3} |\n", k / l);
+
+    let set: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(last.context("no run")?)?)?;
+    let mesh_hash: MeshHash = set["mesh"]["hash"].as_str().context("mesh.hash")?.parse()?;
+    let params_hash: ParamsHash = set["params_hash"].as_str().context("params_hash")?.parse()?;
+    cached_reads(args, &c, &mesh_hash, &params_hash).await
+}
+
+async fn cached_reads(
+    args: &Args,
+    c: &Cluster,
+    mesh: &MeshHash,
+    params: &ParamsHash,
+) -> Result<()> {
+    let s = session(&c.endpoint()).await?;
+    let keys = KeySpace::new("dnaas")?;
+    let t = Duration::from_secs(10);
+    let mut direct = Vec::new();
+    let mut by_mesh = Vec::new();
+    for _ in 0..args.reads.max(1) {
+        let start = Instant::now();
+        match rpc::call::<_, GraspsReply>(&s, &keys.grasps(mesh, params), &(), t).await? {
+            GraspsReply::Set(_) => {}
+            other => bail!("cached read: {other:?}"),
+        }
+        direct.push(start.elapsed().as_secs_f64() * 1e3);
+        let start = Instant::now();
+        let p = match rpc::call::<_, GraspsReply>(&s, &keys.grasps_of_mesh(mesh), &(), t).await? {
+            GraspsReply::List(l) if !l.is_empty() => l[0].params_hash.clone(),
+            other => bail!("list by mesh: {other:?}"),
+        };
+        match rpc::call::<_, GraspsReply>(&s, &keys.grasps(mesh, &p), &(), t).await? {
+            GraspsReply::Set(_) => {}
+            other => bail!("cached read: {other:?}"),
+        }
+        by_mesh.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    direct.sort_by(f64::total_cmp);
+    by_mesh.sort_by(f64::total_cmp);
+    println!(
+        "## Cached grasp set over zenoh, loopback ({} reads, 72,704-face mesh's set)\n",
+        args.reads
+    );
+    println!("| read | p50 ms | p99 ms |");
+    println!("|---|---:|---:|");
+    println!(
+        "| by (mesh hash, params hash) | {:.2} | {:.2} |",
+        percentile(&direct, 0.5),
+        percentile(&direct, 0.99)
+    );
+    println!(
+        "| by mesh hash (list, then set) | {:.2} | {:.2} |\n",
+        percentile(&by_mesh, 0.5),
+        percentile(&by_mesh, 0.99)
+    );
+    Ok(())
+}
+
+#[tokio::main(flavor = "multi_thread")]
+async fn main() -> Result<()> {
+    let args = Args::parse();
+    noop_runs(&args).await?;
+    if !args.no_plan {
+        plan_runs(&args).await?;
+    }
+    Ok(())
+}
