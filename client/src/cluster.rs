@@ -73,11 +73,8 @@ pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
                     .map(|ms| format!(" (retry after {ms} ms)"))
                     .unwrap_or_default();
                 let msg = anyhow!("refused ({}): {}{hint}", r.code.code(), r.message);
-                return Err(if r.code == protocol::msg::Refusal::QueueFull {
-                    Failure::Refused(msg)
-                } else {
-                    Failure::Refused(msg)
-                });
+                // A full queue is a refusal too (exit 1): the hint says when to retry.
+                return Err(Failure::Refused(msg));
             }
             SubmitReply::Cached { job, set } => {
                 eprintln!("cached: grasp set of job {job}");

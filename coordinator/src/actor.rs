@@ -169,10 +169,11 @@ fn execute(
             failed = Some(e);
         }
     }
-    if dirty && failed.is_none() {
-        if let Err(e) = store.flush() {
-            failed = Some(e);
-        }
+    if dirty
+        && failed.is_none()
+        && let Err(e) = store.flush()
+    {
+        failed = Some(e);
     }
     if let Some(e) = failed {
         // Nothing of this batch is acknowledged: the callers see no reply and retry.

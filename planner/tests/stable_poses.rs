@@ -361,7 +361,10 @@ fn reference_poses(name: &str) -> Option<Vec<RefPose>> {
 /// Matches every reference pose to our pose with the nearest up vector; returns rows
 /// `(ref p, our p, |Δp|, |Δz|, |Δup|, x axes agree up to sign)` and the total variation
 /// distance between the two distributions (unmatched poses count fully).
-fn compare(name: &str) -> Option<(Vec<(f64, f64, f64, f64, f64, bool)>, usize, f64)> {
+/// One matched reference pose: `(ref p, our p, |dp|, |dz|, |dup|, x axes agree)`.
+type Row = (f64, f64, f64, f64, f64, bool);
+
+fn compare(name: &str) -> Option<(Vec<Row>, usize, f64)> {
     let refs = reference_poses(name)?;
     let (points, _) = read_obj(&shared(&format!("dnaas_{name}.obj")))?;
     let hull = convex_hull(&points).unwrap();

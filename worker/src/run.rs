@@ -202,7 +202,7 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
             Err(e) => {
                 drop(permits);
                 failures += 1;
-                if failures == 1 || failures % 20 == 0 {
+                if failures == 1 || failures.is_multiple_of(20) {
                     tracing::warn!(error = %e, "claim failed; retrying");
                 }
                 tokio::select! {
@@ -244,11 +244,9 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
             Ok(r) => {
                 let mut held = lock(&shared.held);
                 for ((task, _), ok) in leases.iter().zip(r.valid) {
-                    if !ok {
-                        if let Some(h) = held.get_mut(task) {
-                            tracing::warn!(task = %task, "lease lost: the result will be dropped");
-                            h.lost = true;
-                        }
+                    if !ok && let Some(h) = held.get_mut(task) {
+                        tracing::warn!(task = %task, "lease lost: the result will be dropped");
+                        h.lost = true;
                     }
                 }
             }

@@ -101,7 +101,7 @@ fn main() -> Result<()> {
             eprintln!("SKIP: {} absent", path.display());
             continue;
         };
-        let base = load(&bytes, &LoadOptions::default()).with_context(|| format!("{name}"))?;
+        let base = load(&bytes, &LoadOptions::default()).with_context(|| name.to_string())?;
         let mut mesh = base.mesh.clone();
         for level in 0..=args.max_level {
             if level > 0 {

@@ -156,10 +156,11 @@ pub(crate) fn sink_probabilities(ctx: &Context) -> (Vec<f64>, Vec<Option<f64>>) 
         children.iter().map(|c| if c.is_none() { Some(0.0) } else { None }).collect();
     for t in 0..n {
         let s = terminal[t];
-        if s != LOST && s != UNKNOWN {
-            if let Some(p) = prob[s as usize].as_mut() {
-                *p += prior[t];
-            }
+        if s != LOST
+            && s != UNKNOWN
+            && let Some(p) = prob[s as usize].as_mut()
+        {
+            *p += prior[t];
         }
     }
     (prior, prob)
