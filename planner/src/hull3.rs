@@ -5,7 +5,12 @@
 //! neighbours within a distance tolerance relative to the coordinate magnitude
 //! (`3·ε·(max|x| + max|y| + max|z|)`, ε = `f64::EPSILON`), so duplicate points, coplanar
 //! points (subdivided boxes, fanned caps) and triangle soups give one clean polygon per
-//! planar face. Each polygon is then fanned from its lowest-indexed vertex, as qhull fans a
+//! planar face. Points less than [`KEEP_RELATIVE`] × the bounding-box diagonal above the
+//! hull are treated as inside, so near-duplicates (e.g. float32 noise of an unwelded soup)
+//! and nearly coplanar points never create faces whose orientation rounding would decide:
+//! every input point is within that margin of the hull. Should a build still lose
+//! consistency (checked: closed 2-manifold, convex edges), it is retried with the margin
+//! ×100 and ×10⁴ before [`HullError::Internal`] is returned. Each polygon is then fanned from its lowest-indexed vertex, as qhull fans a
 //! merged facet from one of its vertices; the triangulation of a coplanar face is therefore
 //! ours, not qhull's (only the per-triangle stable-pose mode can see the difference).
 
@@ -79,12 +84,22 @@ pub fn convex_hull(points: &[Point3]) -> Result<Hull, HullError> {
     }
     let tol = tolerance(points);
     let simplex = initial_simplex(points, tol)?;
-    let mut builder = quickhull::Builder::new(points, tol, simplex);
-    builder.run().map_err(|quickhull::Broken(reason)| HullError::Internal { reason })?;
-    let polygons =
-        builder.polygons().map_err(|quickhull::Broken(reason)| HullError::Internal { reason })?;
-    triangulate(polygons, points.len())
+    let keep = keep_distance(points, tol);
+    // A build that loses consistency on a pathological input is retried with a coarser
+    // outside margin, which drops more of the near-degenerate points that caused it.
+    let mut last = "no attempt";
+    for factor in RETRY_FACTORS {
+        let mut builder = quickhull::Builder::new(points, tol, keep * factor, simplex);
+        match builder.run().and_then(|()| builder.polygons()) {
+            Ok(polygons) => return triangulate(polygons, points.len()),
+            Err(quickhull::Broken(reason)) => last = reason,
+        }
+    }
+    Err(HullError::Internal { reason: last })
 }
+
+/// Outside margins tried in turn, as multiples of the first.
+const RETRY_FACTORS: [f64; 3] = [1.0, 100.0, 10_000.0];
 
 /// The distance tolerance: `3·ε·(max|x| + max|y| + max|z|)`.
 fn tolerance(points: &[Point3]) -> f64 {
@@ -96,6 +111,22 @@ fn tolerance(points: &[Point3]) -> f64 {
     }
     3.0 * f64::EPSILON * (m[0] + m[1] + m[2])
 }
+
+/// Points within this distance above the hull are treated as inside:
+/// `max(100·tol, 1e-10·D)` with `D` the bounding-box diagonal. It keeps near-duplicate and
+/// nearly coplanar points (whose faces would be decided by rounding) out of the hull.
+fn keep_distance(points: &[Point3], tol: f64) -> f64 {
+    let mut lo = points[0];
+    let mut hi = points[0];
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (100.0 * tol).max(KEEP_RELATIVE * (hi - lo).norm())
+}
+
+/// Relative size (× bounding-box diagonal) of the outside margin treated as inside.
+pub const KEEP_RELATIVE: f64 = 1e-10;
 
 /// Four affinely independent points: the extreme pair along the widest axis, the point
 /// farthest from their line, the point farthest from that plane.

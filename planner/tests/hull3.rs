@@ -26,7 +26,7 @@ fn hull_volume(points: &[Point3], hull: &Hull) -> f64 {
 /// Every structural and geometric property a correct hull has.
 fn check_hull(points: &[Point3], hull: &Hull) {
     let s = scale(points).max(1e-300);
-    let eps = 1e-11 * s;
+    let eps = 1e-9 * s;
     // Closed, consistently wound 2-manifold: each directed edge once, with its reverse.
     let mut directed: BTreeMap<(u32, u32), usize> = BTreeMap::new();
     for t in &hull.triangles {
@@ -54,7 +54,7 @@ fn check_hull(points: &[Point3], hull: &Hull) {
     );
     for t in &hull.triangles {
         let [a, b, c] = t.map(|i| points[i as usize]);
-        let n = (b - a).cross(&(c - a));
+        let n = robust_normal(&a, &b, &c);
         let len = n.norm();
         assert!(len > 0.0, "zero-area triangle {t:?}");
         let n = n / len;
@@ -224,5 +224,107 @@ proptest! {
         prop_assert_eq!(h.vertices.len(), 8);
         prop_assert_eq!(h.triangles.len(), 12);
         check_hull(&m.vertices, &h);
+    }
+}
+
+/// Vertex positions of an OBJ file (`v` lines; duplicates kept, as in a triangle soup).
+fn obj_vertices(path: &std::path::Path) -> Option<Vec<Point3>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    Some(
+        text.lines()
+            .filter(|l| l.starts_with("v "))
+            .map(|l| {
+                let c: Vec<f64> =
+                    l.split_whitespace().skip(1).take(3).map(|s| s.parse().unwrap()).collect();
+                Point3::new(c[0], c[1], c[2])
+            })
+            .collect(),
+    )
+}
+
+#[test]
+fn real_meshes_match_qhull_counts() {
+    // (object, hull triangles, hull vertices) from scipy 1.17 (qhull 2020.2) ConvexHull.
+    const QHULL: [(&str, usize, usize); 11] = [
+        ("bar_clamp", 132, 68),
+        ("endstop_holder", 34, 19),
+        ("gearbox", 186, 95),
+        ("mount1", 218, 111),
+        ("nozzle", 156, 80),
+        ("part1", 140, 72),
+        ("pawn", 1266, 635),
+        ("pipe_connector", 1270, 637),
+        ("spray", 294, 149),
+        ("turbine_housing", 6192, 3098),
+        ("vase", 2920, 1462),
+    ];
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes"));
+    if !dir.exists() {
+        eprintln!("SKIP: ../shared/meshes absent");
+        return;
+    }
+    for (name, tris, verts) in QHULL {
+        let pts = obj_vertices(&dir.join(format!("dnaas_{name}.obj"))).unwrap();
+        let h = convex_hull(&pts).unwrap();
+        assert_eq!((h.triangles.len(), h.vertices.len()), (tris, verts), "{name}");
+        check_hull(&pts, &h);
+    }
+}
+
+/// Rotation from three angles (ZYX).
+fn rotation(a: f64, b: f64, c: f64) -> nalgebra::Rotation3<f64> {
+    nalgebra::Rotation3::from_euler_angles(a, b, c)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Rotated inputs: coplanar points are now coplanar only up to rounding.
+    #[test]
+    fn rotated_coplanar_sets(a in -3.2..3.2f64, b in -3.2..3.2f64, c in -3.2..3.2f64,
+                             levels in 0u32..3, sides in 3u32..200, shift in -5.0..5.0f64) {
+        let r = rotation(a, b, c);
+        let mut boxm = shapes::cuboid(0.3, 0.05, 0.11);
+        for _ in 0..levels { boxm = shapes::subdivide(&boxm); }
+        let pts: Vec<Point3> = boxm.vertices.iter()
+            .map(|p| (r * p).map(|x| x + shift)).collect();
+        let h = convex_hull(&pts).unwrap();
+        check_hull(&pts, &h);
+        prop_assert_eq!(h.vertices.len(), 8);
+        let cyl = shapes::subdivide(&shapes::cylinder(0.02, 0.1, sides));
+        let pts: Vec<Point3> = cyl.vertices.iter().map(|p| r * p).collect();
+        let h = convex_hull(&pts).unwrap();
+        check_hull(&pts, &h);
+        prop_assert_eq!(h.vertices.len(), 2 * sides as usize);
+    }
+
+    /// Points jittered by a few ulps around a sphere's vertices (near-duplicates).
+    #[test]
+    fn near_duplicates(seed in 0u64..1000, exp in -16.0..-5.0f64) {
+        let jitter = 10f64.powf(exp);
+        let m = shapes::icosphere(1.0, 2);
+        let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+        let mut rnd = || { s ^= s << 13; s ^= s >> 7; s ^= s << 17; (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5 };
+        let mut pts = Vec::new();
+        for p in &m.vertices {
+            for _ in 0..3 {
+                pts.push(Point3::new(p.x + jitter * rnd(), p.y + jitter * rnd(), p.z + jitter * rnd()));
+            }
+        }
+        let h = convex_hull(&pts).unwrap();
+        check_hull(&pts, &h);
+    }
+}
+
+/// Area vector of triangle (a, b, c) taken at the corner opposite its longest edge (the
+/// accurate way for slivers).
+fn robust_normal(a: &Point3, b: &Point3, c: &Point3) -> planner::math::Vec3 {
+    let (ab, bc, ca) = ((b - a).norm_squared(), (c - b).norm_squared(), (a - c).norm_squared());
+    if ab >= bc && ab >= ca {
+        (a - c).cross(&(b - c))
+    } else if bc >= ca {
+        (b - a).cross(&(c - a))
+    } else {
+        (c - b).cross(&(a - b))
     }
 }

@@ -15,6 +15,21 @@ use crate::math::{Point3, Vec3};
 /// Index of "no element".
 const NONE: u32 = u32::MAX;
 
+/// Twice the area vector of triangle (a, b, c), taken at the corner opposite its longest
+/// edge: the short edges of a sliver then enter as differences of nearby points, which are
+/// exact, instead of as a cross product of two long, nearly parallel rounded vectors.
+#[inline]
+pub(crate) fn sliver_safe_cross(a: &Point3, b: &Point3, c: &Point3) -> Vec3 {
+    let (ab, bc, ca) = ((b - a).norm_squared(), (c - b).norm_squared(), (a - c).norm_squared());
+    if ab >= bc && ab >= ca {
+        (a - c).cross(&(b - c))
+    } else if bc >= ca {
+        (b - a).cross(&(c - a))
+    } else {
+        (c - b).cross(&(a - b))
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct HalfEdge {
     /// Index of the point this edge points to.
@@ -42,8 +57,9 @@ struct Face {
     area: f64,
     vertex_count: u32,
     mark: Mark,
-    /// Points farther than `tol` above this face that no other face has claimed.
-    outside: Vec<u32>,
+    /// Head of the intrusive list (through `Builder::next_out`) of the points farther than
+    /// `tol` above this face that no other face has claimed.
+    outside: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,6 +78,9 @@ pub(crate) struct Broken(pub(crate) &'static str);
 pub(crate) struct Builder<'a> {
     pts: &'a [Point3],
     tol: f64,
+    /// A face's farthest outside point must be farther than this to be added; otherwise the
+    /// whole outside set is within `keep` of the hull and is dropped.
+    keep: f64,
     edges: Vec<HalfEdge>,
     faces: Vec<Face>,
     /// Faces that received outside points (may contain stale entries).
@@ -70,22 +89,42 @@ pub(crate) struct Builder<'a> {
     horizon: Vec<u32>,
     new_faces: Vec<u32>,
     discarded: Vec<u32>,
+    /// Next point in the same face's outside list.
+    next_out: Vec<u32>,
+    /// Faces deleted during the current step (recycled at its end).
+    dead: Vec<u32>,
+    /// Deleted faces whose slots may be reused.
+    free: Vec<u32>,
+    /// Scratch vertex loop.
+    scratch: Vec<u32>,
+    /// First structural inconsistency met (the build is abandoned).
+    broken: Option<&'static str>,
+    /// Points of faces absorbed by a merge that are not above the absorbing face: unlike
+    /// points of visible faces they need not be above a new face, so all faces are tried.
+    orphans: Vec<u32>,
 }
 
 impl<'a> Builder<'a> {
     /// Starts from the tetrahedron `simplex` (four affinely independent point indices) and
     /// assigns every other point to the face it is farthest above.
-    pub(crate) fn new(pts: &'a [Point3], tol: f64, simplex: [u32; 4]) -> Builder<'a> {
+    pub(crate) fn new(pts: &'a [Point3], tol: f64, keep: f64, simplex: [u32; 4]) -> Builder<'a> {
         let mut b = Builder {
             pts,
             tol,
-            edges: Vec::with_capacity(pts.len() * 6),
-            faces: Vec::with_capacity(pts.len() * 2),
+            keep,
+            edges: Vec::with_capacity(pts.len() * 18 + 12),
+            faces: Vec::with_capacity(pts.len() * 2 + 4),
             pending: Vec::new(),
             unclaimed: Vec::new(),
             horizon: Vec::new(),
             new_faces: Vec::new(),
             discarded: Vec::new(),
+            next_out: vec![NONE; pts.len()],
+            dead: Vec::new(),
+            free: Vec::new(),
+            scratch: Vec::new(),
+            orphans: Vec::new(),
+            broken: None,
         };
         let [a, c, d, e] = simplex;
         let n = (pts[c as usize] - pts[a as usize]).cross(&(pts[d as usize] - pts[a as usize]));
@@ -121,7 +160,7 @@ impl<'a> Builder<'a> {
                 }
             }
             if best_face != NONE {
-                b.faces[best_face as usize].outside.push(i);
+                b.push_outside(best_face, i);
             }
         }
         b.pending.extend(0..4u32);
@@ -168,9 +207,28 @@ impl<'a> Builder<'a> {
     }
 
     /// Adds triangle (a, b, c) (counter-clockwise from outside); twins are left unset.
-    /// Returns the face id; its edges are `3f'..` in the order a->b, b->c, c->a.
+    /// Returns the face id; its edges are `edge, edge + 1, edge + 2` (a->b, b->c, c->a).
     fn add_triangle(&mut self, a: u32, b: u32, c: u32) -> u32 {
-        let f = self.faces.len() as u32;
+        let face = Face {
+            edge: self.edges.len() as u32,
+            normal: Vec3::zeros(),
+            offset: 0.0,
+            centroid: Point3::origin(),
+            area: 0.0,
+            vertex_count: 3,
+            mark: Mark::Live,
+            outside: NONE,
+        };
+        let f = match self.free.pop() {
+            Some(f) => {
+                self.faces[f as usize] = face;
+                f
+            }
+            None => {
+                self.faces.push(face);
+                self.faces.len() as u32 - 1
+            }
+        };
         let e0 = self.edges.len() as u32;
         for (k, head) in [b, c, a].into_iter().enumerate() {
             let k = k as u32;
@@ -182,45 +240,46 @@ impl<'a> Builder<'a> {
                 face: f,
             });
         }
-        self.faces.push(Face {
-            edge: e0,
-            normal: Vec3::zeros(),
-            offset: 0.0,
-            centroid: Point3::origin(),
-            area: 0.0,
-            vertex_count: 3,
-            mark: Mark::Live,
-            outside: Vec::new(),
-        });
         self.update_geometry(f);
         f
     }
 
-    /// Recomputes normal (area vector of the fan), centroid (vertex mean) and plane offset.
+    /// Adds point `p` to the outside list of face `f`.
+    #[inline]
+    fn push_outside(&mut self, f: u32, p: u32) {
+        self.next_out[p as usize] = self.faces[f as usize].outside;
+        self.faces[f as usize].outside = p;
+    }
+
+    /// Recomputes normal, area, centroid (vertex mean) and plane offset of face `f`.
+    ///
+    /// The area vector is the sum over the fan from the first vertex of each triangle's
+    /// [`sliver_safe_cross`], so faces bounded by near-duplicate points keep an accurate
+    /// normal.
     fn update_geometry(&mut self, f: u32) {
+        let mut loop_ = std::mem::take(&mut self.scratch);
+        loop_.clear();
         let start = self.faces[f as usize].edge;
-        let p0 = self.pts[self.edges[start as usize].head as usize];
-        let mut sum = p0.coords;
-        let mut area_vec = Vec3::zeros();
-        let mut count = 1u32;
-        let mut h = self.next(start);
-        let mut prev_point = self.pts[self.edges[h as usize].head as usize];
-        sum += prev_point.coords;
-        count += 1;
-        h = self.next(h);
-        let cap = self.edges.len();
-        while h != start && (count as usize) <= cap {
-            let p = self.pts[self.edges[h as usize].head as usize];
-            area_vec += (prev_point - p0).cross(&(p - p0));
-            sum += p.coords;
-            count += 1;
-            prev_point = p;
+        let mut h = start;
+        loop {
+            loop_.push(self.edges[h as usize].head);
             h = self.next(h);
+            if h == start || loop_.len() > self.edges.len() {
+                break;
+            }
         }
+        let p = |i: usize| self.pts[loop_[i] as usize];
+        let n = loop_.len();
+        let centroid = Point3::from(
+            loop_.iter().map(|&v| self.pts[v as usize].coords).sum::<Vec3>() / n as f64,
+        );
+        let p0 = p(0);
+        let area_vec: Vec3 = (1..n - 1).map(|i| sliver_safe_cross(&p0, &p(i), &p(i + 1))).sum();
+        self.scratch = loop_;
         let len = area_vec.norm();
         let face = &mut self.faces[f as usize];
-        face.vertex_count = count;
-        face.centroid = Point3::from(sum / count as f64);
+        face.vertex_count = n as u32;
+        face.centroid = centroid;
         face.area = 0.5 * len;
         face.normal = if len > 0.0 { area_vec / len } else { Vec3::zeros() };
         face.offset = face.normal.dot(&face.centroid.coords);
@@ -233,6 +292,7 @@ impl<'a> Builder<'a> {
             let Some((face, eye)) = self.next_eye() else {
                 return Ok(());
             };
+
             self.horizon.clear();
             self.compute_horizon(eye, face)?;
             self.add_cone(eye)?;
@@ -249,35 +309,82 @@ impl<'a> Builder<'a> {
                     while self.merge_step(f, MergeRule::NonConvex) {}
                 }
             }
+            if let Some(reason) = self.broken {
+                return Err(Broken(reason));
+            }
             self.resolve_unclaimed();
+            self.free.append(&mut self.dead);
         }
         Err(Broken("more steps than points"))
     }
 
-    /// Pops the next face with outside points and removes its farthest point.
+    /// Pops the next face with outside points and removes its farthest point. An eye less
+    /// than `keep` above its face and within `keep` of a vertex of that face or of its
+    /// neighbours is a near-duplicate of that vertex: it is at most `keep + tol` above any
+    /// face, so it is dropped instead of creating faces that rounding would orient.
     fn next_eye(&mut self) -> Option<(u32, u32)> {
         while let Some(f) = self.pending.pop() {
-            let face = &self.faces[f as usize];
-            if face.mark == Mark::Deleted || face.outside.is_empty() {
-                continue;
-            }
-            let mut best = f64::NEG_INFINITY;
-            let mut best_k = 0;
-            for (k, &p) in face.outside.iter().enumerate() {
-                let dist = self.distance(f, p);
-                if dist > best {
-                    best = dist;
-                    best_k = k;
+            loop {
+                let face = &self.faces[f as usize];
+                if face.mark == Mark::Deleted || face.outside == NONE {
+                    break;
                 }
+                let (mut best, mut best_prev) = (f64::NEG_INFINITY, NONE);
+                let (mut prev, mut p) = (NONE, face.outside);
+                let mut eye = p;
+                while p != NONE {
+                    let dist = self.distance(f, p);
+                    if dist > best {
+                        (best, best_prev, eye) = (dist, prev, p);
+                    }
+                    prev = p;
+                    p = self.next_out[p as usize];
+                }
+                let after = self.next_out[eye as usize];
+                if best_prev == NONE {
+                    self.faces[f as usize].outside = after;
+                } else {
+                    self.next_out[best_prev as usize] = after;
+                }
+                if best <= self.keep && self.near_vertex(f, eye) {
+                    continue;
+                }
+                if self.faces[f as usize].outside != NONE {
+                    self.pending.push(f);
+                }
+                return Some((f, eye));
             }
-            let face = &mut self.faces[f as usize];
-            let eye = face.outside.swap_remove(best_k);
-            if !face.outside.is_empty() {
-                self.pending.push(f);
-            }
-            return Some((f, eye));
         }
         None
+    }
+
+    /// Whether point `p` is within `keep` of a vertex of face `f` or of a face across one
+    /// of its edges.
+    fn near_vertex(&self, f: u32, p: u32) -> bool {
+        let q = self.pts[p as usize];
+        let keep2 = self.keep * self.keep;
+        let start = self.faces[f as usize].edge;
+        let mut h = start;
+        let mut guard = 0usize;
+        loop {
+            // The loop of the face across h, which includes both ends of h.
+            let t = self.twin(h);
+            let mut g = t;
+            loop {
+                if (self.pts[self.edges[g as usize].head as usize] - q).norm_squared() <= keep2 {
+                    return true;
+                }
+                g = self.next(g);
+                guard += 1;
+                if g == t || guard > self.edges.len() {
+                    break;
+                }
+            }
+            h = self.next(h);
+            if h == start || guard > self.edges.len() {
+                return false;
+            }
+        }
     }
 
     /// Depth-first walk over the faces visible from `eye`, deleting them and collecting the
@@ -317,9 +424,13 @@ impl<'a> Builder<'a> {
     }
 
     fn delete_face(&mut self, f: u32) {
-        let face = &mut self.faces[f as usize];
-        face.mark = Mark::Deleted;
-        self.unclaimed.append(&mut face.outside);
+        self.faces[f as usize].mark = Mark::Deleted;
+        self.dead.push(f);
+        let mut p = std::mem::replace(&mut self.faces[f as usize].outside, NONE);
+        while p != NONE {
+            self.unclaimed.push(p);
+            p = self.next_out[p as usize];
+        }
     }
 
     /// Builds the cone of new triangles from the horizon to `eye`.
@@ -334,7 +445,7 @@ impl<'a> Builder<'a> {
             }
             let (tail, head) = (self.tail(h), self.edges[h as usize].head);
             let f = self.add_triangle(tail, head, eye);
-            let base = 3 * f;
+            let base = self.faces[f as usize].edge;
             let outer = self.twin(h);
             self.edges[base as usize].twin = outer;
             self.edges[outer as usize].twin = base;
@@ -342,8 +453,8 @@ impl<'a> Builder<'a> {
         }
         // Pair the side edges: (head -> eye) of face k with (eye -> tail) of face k+1.
         for k in 0..n {
-            let a = 3 * self.new_faces[k] + 1;
-            let b = 3 * self.new_faces[(k + 1) % n] + 2;
+            let a = self.faces[self.new_faces[k] as usize].edge + 1;
+            let b = self.faces[self.new_faces[(k + 1) % n] as usize].edge + 2;
             self.edges[a as usize].twin = b;
             self.edges[b as usize].twin = a;
         }
@@ -359,6 +470,10 @@ impl<'a> Builder<'a> {
         let mut guard = 0usize;
         loop {
             let opp = self.opposite_face(h);
+            if opp == f || self.faces[opp as usize].mark == Mark::Deleted {
+                self.broken = Some("face adjacent to itself or to a deleted face");
+                return false;
+            }
             let mut merge = false;
             match rule {
                 MergeRule::NonConvex => {
@@ -406,15 +521,17 @@ impl<'a> Builder<'a> {
 
     /// Moves the outside points of deleted face `d` to `f` (if above it) or to `unclaimed`.
     fn absorb_points(&mut self, d: u32, f: u32) {
-        let pts = std::mem::take(&mut self.faces[d as usize].outside);
+        let mut p = std::mem::replace(&mut self.faces[d as usize].outside, NONE);
         let mut added = false;
-        for p in pts {
+        while p != NONE {
+            let next = self.next_out[p as usize];
             if self.distance(f, p) > self.tol {
-                self.faces[f as usize].outside.push(p);
+                self.push_outside(f, p);
                 added = true;
             } else {
-                self.unclaimed.push(p);
+                self.orphans.push(p);
             }
+            p = next;
         }
         if added {
             self.pending.push(f);
@@ -427,6 +544,7 @@ impl<'a> Builder<'a> {
         self.discarded.clear();
         let g = self.opposite_face(h_adj);
         self.faces[g as usize].mark = Mark::Deleted;
+        self.dead.push(g);
         self.discarded.push(g);
         let h_opp = self.twin(h_adj);
         let mut adj_prev = self.prev(h_adj);
@@ -481,7 +599,12 @@ impl<'a> Builder<'a> {
         let h_opp = if self.faces[g as usize].vertex_count == 3 {
             // g = (b->m, m->a, a->b): it collapses; h takes over the twin of a->b.
             let third = self.prev(self.twin(h));
+            if self.edges[self.twin(third) as usize].face == f {
+                self.broken = Some("merged face would enclose a triangle");
+                return None;
+            }
             self.faces[g as usize].mark = Mark::Deleted;
+            self.dead.push(g);
             discarded = Some(g);
             self.twin(third)
         } else {
@@ -529,17 +652,44 @@ impl<'a> Builder<'a> {
                 }
             }
             if best_face != NONE {
-                self.faces[best_face as usize].outside.push(p);
-                self.pending.push(best_face);
+                if self.faces[best_face as usize].outside == NONE {
+                    self.pending.push(best_face);
+                }
+                self.push_outside(best_face, p);
             }
         }
         self.unclaimed = unclaimed;
         self.unclaimed.clear();
+        let orphans = std::mem::take(&mut self.orphans);
+        for &p in &orphans {
+            let mut best = self.tol;
+            let mut best_face = NONE;
+            for (f, face) in self.faces.iter().enumerate() {
+                if face.mark == Mark::Deleted {
+                    continue;
+                }
+                let dist = face.normal.dot(&self.pts[p as usize].coords) - face.offset;
+                if dist > best {
+                    best = dist;
+                    best_face = f as u32;
+                }
+            }
+            if best_face != NONE {
+                if self.faces[best_face as usize].outside == NONE {
+                    self.pending.push(best_face);
+                }
+                self.push_outside(best_face, p);
+            }
+        }
+        self.orphans = orphans;
+        self.orphans.clear();
     }
 
     /// The live faces as vertex loops (counter-clockwise from outside), after checking that
     /// the structure is a closed polyhedron.
     pub(crate) fn polygons(&self) -> Result<Vec<Vec<u32>>, Broken> {
+        // Neighbouring faces may be concave by rounding only (merges remove anything more).
+        let slack = 10.0 * self.keep;
         let mut out = Vec::new();
         for (f, face) in self.faces.iter().enumerate() {
             if face.mark == Mark::Deleted {
@@ -558,6 +708,9 @@ impl<'a> Builder<'a> {
                 }
                 if self.faces[t.face as usize].mark == Mark::Deleted {
                     return Err(Broken("edge bordering a deleted face"));
+                }
+                if self.opposite_face_distance(h) > slack {
+                    return Err(Broken("non-convex edge"));
                 }
                 loop_.push(e.head);
                 h = e.next;

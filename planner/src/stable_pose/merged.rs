@@ -48,85 +48,117 @@ const SLIVER_DISTANCE: f64 = 1e-9;
 /// Relative tolerance of the inside test and of nearest-edge ties (× R).
 const EDGE_TOLERANCE: f64 = 1e-10;
 
-/// A planar facet of the hull.
+/// A planar facet of the hull; its triangles and boundary edges are ranges into
+/// [`Facets`].
 pub(crate) struct Facet {
-    /// Hull triangle ids, ascending.
-    pub(crate) triangles: Vec<u32>,
+    /// Range of its hull triangle ids (ascending) in [`Facets::triangles`].
+    pub(crate) triangles: (u32, u32),
     /// Outward unit normal (zero for a degenerate facet).
     pub(crate) normal: Vec3,
     /// Plane offset `normal · x` of the facet.
     pub(crate) offset: f64,
     /// Sum of the triangle priors.
     pub(crate) prior: f64,
-    /// Boundary edges, counter-clockwise seen from outside, with the facet across.
+    /// Range of its boundary edges in [`Facets::boundary`].
+    pub(crate) boundary: (u32, u32),
+}
+
+/// The hull's planar facets, with flat storage for their triangles and boundaries.
+pub(crate) struct Facets {
+    /// Facets, in order of their largest triangle (largest first).
+    pub(crate) list: Vec<Facet>,
+    /// Hull triangle ids, facet by facet.
+    pub(crate) triangles: Vec<u32>,
+    /// Boundary edges `(a, b, facet across)`, counter-clockwise seen from outside.
     pub(crate) boundary: Vec<(Point3, Point3, u32)>,
 }
 
+impl Facets {
+    /// Hull triangle ids of facet `f`.
+    pub(crate) fn triangles_of(&self, f: usize) -> &[u32] {
+        let (a, b) = self.list[f].triangles;
+        &self.triangles[a as usize..b as usize]
+    }
+
+    /// Boundary edges of facet `f`.
+    pub(crate) fn boundary_of(&self, f: usize) -> &[(Point3, Point3, u32)] {
+        let (a, b) = self.list[f].boundary;
+        &self.boundary[a as usize..b as usize]
+    }
+}
+
 /// Groups the hull triangles into planar facets (step 1).
-pub(crate) fn facets(ctx: &Context) -> Vec<Facet> {
+pub(crate) fn facets(ctx: &Context) -> Facets {
     let n = ctx.hull.triangles.len();
     let nbr = neighbours(ctx.hull);
     let r = ctx.radius.max(f64::MIN_POSITIVE);
-    let cross: Vec<Vec3> = (0..n)
-        .map(|t| {
-            let [a, b, c] = ctx.corners(t);
-            (b - a).cross(&(c - a))
-        })
+    let corners: Vec<[Point3; 3]> = (0..n).map(|t| ctx.corners(t)).collect();
+    let cross: Vec<Vec3> = corners.iter().map(|[a, b, c]| (b - a).cross(&(c - a))).collect();
+    let area2: Vec<f64> = cross.iter().map(|c| c.norm()).collect();
+    let unit: Vec<Vec3> = cross
+        .iter()
+        .zip(&area2)
+        .map(|(c, &l)| if l > 0.0 { c / l } else { Vec3::zeros() })
         .collect();
-    let unit: Vec<Vec3> =
-        cross.iter().map(|c| if c.norm() > 0.0 { c.normalize() } else { Vec3::zeros() }).collect();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| cross[b].norm().total_cmp(&cross[a].norm()).then(a.cmp(&b)));
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order
+        .sort_unstable_by(|&a, &b| area2[b as usize].total_cmp(&area2[a as usize]).then(a.cmp(&b)));
     const FREE: u32 = u32::MAX;
     let mut facet_of = vec![FREE; n];
-    let mut groups: Vec<Vec<u32>> = Vec::new();
-    let mut queue = Vec::new();
+    let mut triangles: Vec<u32> = Vec::with_capacity(n);
+    let mut ranges: Vec<(u32, u32)> = Vec::new();
     for &seed in &order {
+        let seed = seed as usize;
         if facet_of[seed] != FREE {
             continue;
         }
-        let f = groups.len() as u32;
+        let f = ranges.len() as u32;
         let ns = unit[seed];
-        let ds = ns.dot(&ctx.corners(seed)[0].coords);
+        let ds = ns.dot(&corners[seed][0].coords);
         facet_of[seed] = f;
-        let mut members = vec![seed as u32];
-        queue.push(seed);
-        while let Some(u) = queue.pop() {
+        let start = triangles.len();
+        triangles.push(seed as u32);
+        // Breadth-first over the growing member list itself.
+        let mut next = start;
+        while next < triangles.len() {
+            let u = triangles[next] as usize;
+            next += 1;
             for &v in &nbr[u] {
                 let v = v as usize;
                 if v >= n || facet_of[v] != FREE {
                     continue;
                 }
                 let nv = unit[v];
-                let corners = ctx.corners(v);
                 let aligned = nv.dot(&ns) > 0.0
                     && nv.cross(&ns).norm() <= COPLANAR_ANGLE
-                    && (nv.dot(&corners[0].coords) - ds).abs() <= COPLANAR_ANGLE * r;
-                let sliver = nv.dot(&ns) >= 0.0
+                    && (nv.dot(&corners[v][0].coords) - ds).abs() <= COPLANAR_ANGLE * r;
+                let sliver = !aligned
+                    && nv.dot(&ns) >= 0.0
                     && ns != Vec3::zeros()
-                    && corners
+                    && corners[v]
                         .iter()
                         .all(|p| (ns.dot(&p.coords) - ds).abs() <= SLIVER_DISTANCE * r);
                 if aligned || sliver {
                     facet_of[v] = f;
-                    members.push(v as u32);
-                    queue.push(v);
+                    triangles.push(v as u32);
                 }
             }
         }
-        members.sort_unstable();
-        groups.push(members);
+        triangles[start..].sort_unstable();
+        ranges.push((start as u32, triangles.len() as u32));
     }
-    groups
-        .into_iter()
+    let mut boundary = Vec::new();
+    let list = ranges
+        .iter()
         .enumerate()
-        .map(|(f, triangles)| {
+        .map(|(f, &(a, b))| {
+            let members = &triangles[a as usize..b as usize];
             let mut area_vec = Vec3::zeros();
             let mut prior = 0.0;
-            let mut boundary = Vec::new();
-            for &t in &triangles {
+            let edge_start = boundary.len() as u32;
+            for &t in members {
                 let t = t as usize;
-                let c = ctx.corners(t);
+                let c = &corners[t];
                 area_vec += cross[t];
                 prior += triangle_prior(&ctx.com, &c[0], &c[1], &c[2]);
                 for k in 0..3 {
@@ -137,70 +169,72 @@ pub(crate) fn facets(ctx: &Context) -> Vec<Facet> {
                 }
             }
             let normal = if area_vec.norm() > 0.0 { area_vec.normalize() } else { Vec3::zeros() };
-            let weight: f64 = triangles.iter().map(|&t| cross[t as usize].norm()).sum();
+            let weight: f64 = members.iter().map(|&t| area2[t as usize]).sum();
             let offset = if weight > 0.0 {
-                triangles
+                members
                     .iter()
                     .map(|&t| {
-                        let c = ctx.corners(t as usize);
-                        cross[t as usize].norm()
+                        let c = &corners[t as usize];
+                        area2[t as usize]
                             * normal.dot(&((c[0].coords + c[1].coords + c[2].coords) / 3.0))
                     })
                     .sum::<f64>()
                     / weight
             } else {
-                normal.dot(&ctx.corners(triangles[0] as usize)[0].coords)
+                normal.dot(&corners[members[0] as usize][0].coords)
             };
-            Facet { triangles, normal, offset, prior, boundary }
+            Facet {
+                triangles: (a, b),
+                normal,
+                offset,
+                prior,
+                boundary: (edge_start, boundary.len() as u32),
+            }
         })
-        .collect()
+        .collect();
+    Facets { list, triangles, boundary }
 }
 
 /// The facet `f` topples onto, or `None` if it is a sink (step 2).
-fn child(ctx: &Context, f: &Facet) -> Option<u32> {
+fn child(ctx: &Context, facets: &Facets, i: usize) -> Option<u32> {
+    let f = &facets.list[i];
+    let boundary = facets.boundary_of(i);
     if f.normal == Vec3::zeros() {
-        return f.boundary.first().map(|e| e.2);
+        return boundary.first().map(|e| e.2);
     }
     let eps = EDGE_TOLERANCE * ctx.radius;
     let n = f.normal;
     let x = ctx.com - n * (n.dot(&ctx.com.coords) - f.offset);
-    // Signed distance inside each boundary edge's line, and distance to the segment.
-    let mut best: Option<(f64, f64, u32)> = None; // (segment distance, outside distance, facet)
+    // Per boundary edge: distance to the segment, and how far outside its line x is.
+    let measure = |&(a, b, across): &(Point3, Point3, u32)| {
+        let ab = b - a;
+        let len = ab.norm();
+        let inner = if len > 0.0 { ab.cross(&(x - a)).dot(&n) / len } else { 0.0 };
+        let t = if len > 0.0 { ((x - a).dot(&ab) / (len * len)).clamp(0.0, 1.0) } else { 0.0 };
+        ((x - (a + ab * t)).norm(), -inner, across)
+    };
     let mut inside = true;
     let mut nearest = f64::INFINITY;
-    let measures: Vec<(f64, f64, u32)> = f
-        .boundary
-        .iter()
-        .map(|&(a, b, across)| {
-            let ab = b - a;
-            let len = ab.norm();
-            let inner = if len > 0.0 { ab.cross(&(x - a)).dot(&n) / len } else { 0.0 };
-            let t = if len > 0.0 { ((x - a).dot(&ab) / (len * len)).clamp(0.0, 1.0) } else { 0.0 };
-            let seg = (x - (a + ab * t)).norm();
-            (seg, -inner, across)
-        })
-        .collect();
-    for &(seg, outside, _) in &measures {
-        if outside > eps {
-            inside = false;
-        }
+    for (seg, outside, _) in boundary.iter().map(measure) {
+        inside &= outside <= eps;
         nearest = nearest.min(seg);
     }
     if inside {
         return None;
     }
-    for &(seg, outside, across) in &measures {
-        if seg <= nearest + eps && best.is_none_or(|b| outside > b.1) {
-            best = Some((seg, outside, across));
+    let mut best: Option<(f64, u32)> = None; // (outside distance, facet across)
+    for (seg, outside, across) in boundary.iter().map(measure) {
+        if seg <= nearest + eps && best.is_none_or(|b| outside > b.0) {
+            best = Some((outside, across));
         }
     }
-    best.map(|b| b.2)
+    best.map(|b| b.1)
 }
 
 /// For each facet, the sink its chain ends in (cycles broken at their lowest facet).
-fn sinks(ctx: &Context, facets: &[Facet]) -> Vec<u32> {
-    let n = facets.len();
-    let mut children: Vec<Option<u32>> = facets.iter().map(|f| child(ctx, f)).collect();
+fn sinks(ctx: &Context, facets: &Facets) -> Vec<u32> {
+    let n = facets.list.len();
+    let mut children: Vec<Option<u32>> = (0..n).map(|i| child(ctx, facets, i)).collect();
     const UNKNOWN: u32 = u32::MAX;
     let mut terminal = vec![UNKNOWN; n];
     let mut on_path = vec![false; n];
@@ -232,7 +266,8 @@ fn sinks(ctx: &Context, facets: &[Facet]) -> Vec<u32> {
             }
             if let Some(c0) = cycle_at {
                 let first = path.iter().position(|&p| p == c0).unwrap_or(0);
-                let height = |f: usize| facets[f].offset - facets[f].normal.dot(&ctx.com.coords);
+                let height =
+                    |f: usize| facets.list[f].offset - facets.list[f].normal.dot(&ctx.com.coords);
                 let low = path[first..]
                     .iter()
                     .copied()
@@ -259,14 +294,16 @@ fn sinks(ctx: &Context, facets: &[Facet]) -> Vec<u32> {
 pub(crate) fn poses(ctx: &Context, min_prob: f64) -> PoseSet {
     let facets = facets(ctx);
     let terminal = sinks(ctx, &facets);
-    let mut prob: BTreeMap<u32, f64> = BTreeMap::new();
-    for (f, facet) in facets.iter().enumerate() {
-        *prob.entry(terminal[f]).or_insert(0.0) += facet.prior;
+    let mut prob = vec![0.0; facets.list.len()];
+    for (f, facet) in facets.list.iter().enumerate() {
+        prob[terminal[f] as usize] += facet.prior;
     }
-    // Candidates, most probable first.
-    let mut cands: Vec<(u32, f64, Vec3)> =
-        prob.into_iter().map(|(f, p)| (f, p, -facets[f as usize].normal)).collect();
-    cands.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    // Candidates (sinks), most probable first.
+    let mut cands: Vec<(u32, f64, Vec3)> = (0..facets.list.len())
+        .filter(|&f| terminal[f] == f as u32)
+        .map(|f| (f as u32, prob[f], -facets.list[f].normal))
+        .collect();
+    cands.sort_unstable_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let clusters = cluster(&cands);
     let mut set = PoseSet {
         poses: Vec::new(),
@@ -285,8 +322,8 @@ pub(crate) fn poses(ctx: &Context, min_prob: f64) -> PoseSet {
     }
     for (i, &(seed, p)) in clusters.iter().enumerate() {
         if keep[i] {
-            let facet = &facets[cands[seed].0 as usize];
-            set.poses.push(ctx.pose(p, cands[seed].2, facet.triangles.clone()));
+            let tris = facets.triangles_of(cands[seed].0 as usize).to_vec();
+            set.poses.push(ctx.pose(p, cands[seed].2, tris));
         } else {
             set.dropped_probability += p;
         }

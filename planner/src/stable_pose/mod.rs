@@ -133,21 +133,19 @@ pub(crate) fn edge_key(a: u32, b: u32) -> (u32, u32) {
 /// For every hull triangle and each of its edges `k` (corner k -> k+1), the other triangle on
 /// that edge (the last one listed when more than two share it; `u32::MAX` if none).
 pub(crate) fn neighbours(hull: &Hull) -> Vec<[u32; 3]> {
-    let mut edges: Vec<((u32, u32), u32)> = Vec::with_capacity(hull.triangles.len() * 3);
+    // (edge key, triangle, slot), grouped by key after sorting.
+    let mut edges: Vec<((u32, u32), u32, u8)> = Vec::with_capacity(hull.triangles.len() * 3);
     for (t, tri) in hull.triangles.iter().enumerate() {
         for k in 0..3 {
-            edges.push((edge_key(tri[k], tri[(k + 1) % 3]), t as u32));
+            edges.push((edge_key(tri[k], tri[(k + 1) % 3]), t as u32, k as u8));
         }
     }
     edges.sort_unstable();
     let mut out = vec![[u32::MAX; 3]; hull.triangles.len()];
-    for (t, tri) in hull.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let key = edge_key(tri[k], tri[(k + 1) % 3]);
-            let lo = edges.partition_point(|e| e.0 < key);
-            let hi = edges.partition_point(|e| e.0 <= key);
-            if let Some(e) = edges[lo..hi].iter().rev().find(|e| e.1 != t as u32) {
-                out[t][k] = e.1;
+    for group in edges.chunk_by(|a, b| a.0 == b.0) {
+        for &(_, t, k) in group {
+            if let Some(other) = group.iter().rev().find(|e| e.1 != t) {
+                out[t as usize][k as usize] = other.1;
             }
         }
     }
