@@ -175,8 +175,13 @@ async fn wait_for(
         tokio::select! {
             s = sub.recv_async() => {
                 let Ok(s) = s else { continue };
-                if let Ok(JobEvent::Progress(p)) = decode::<JobEvent>(&s.payload().to_bytes()) {
-                    bars.update(&p);
+                match decode::<JobEvent>(&s.payload().to_bytes()) {
+                    Ok(JobEvent::Progress(p)) => bars.update(&p),
+                    // The set is persisted: fetch it now rather than at the next poll.
+                    Ok(JobEvent::Done { .. }) => break,
+                    // Failed or cancelled: the status call below gives the reason.
+                    Ok(_) => poll.reset_immediately(),
+                    Err(_) => {}
                 }
             }
             _ = poll.tick() => {

@@ -125,14 +125,15 @@ fn main() -> Result<()> {
         }
     }
     for profile in [Profile::Dnaas, Profile::Default] {
-        let s = icosphere(0.05, 5);
+        // 4 cm across: fits the default 5 cm opening (a 10 cm sphere has no grasp at all).
+        let s = icosphere(0.02, 5);
         let prepared =
             PreparedMesh::new(from_triangles(s.vertices, s.faces, &LoadOptions::default())?)?;
         let params = PlanParams { profile, ..PlanParams::default() };
         let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
         let pn = if profile == Profile::Dnaas { "dnaas" } else { "default" };
         rows.push(Row {
-            object: "icosphere".into(),
+            object: "icosphere r=2cm".into(),
             profile: pn,
             faces: prepared.mesh.faces.len(),
             grasps: g,
