@@ -4,7 +4,8 @@
 //!    with no in-process workers and 1, 2 and 4 `dnaas-worker` processes; leases+results/s.
 //! 2. The 72,704-face request (the endstop holder subdivided 4 times, `dnaas` profile):
 //!    `dnaas submit --wait` to the embedded cluster vs `dnaas plan --local`, whole-command
-//!    wall time, median of `--repeat` runs with distinct seeds (so none is a cache hit).
+//!    wall time: the first request (cold) and the median of the later ones (distinct seeds,
+//!    so none is a cache hit; the workers keep the prepared mesh).
 //! 3. A cached grasp set read over zenoh by (mesh hash, params hash) and by mesh hash
 //!    (list, then set): p50 and p99 of `--reads` reads.
 //!
@@ -38,8 +39,8 @@ struct Args {
     /// Slots of each no-op worker.
     #[arg(long, default_value_t = 16)]
     slots: u32,
-    /// Runs of the 72k request in each mode.
-    #[arg(long, default_value_t = 3)]
+    /// Runs of the 72k request in each mode (the first is cold).
+    #[arg(long, default_value_t = 6)]
     repeat: usize,
     /// Cached reads timed.
     #[arg(long, default_value_t = 1000)]
@@ -195,16 +196,21 @@ async fn plan_runs(args: &Args) -> Result<()> {
         }
         last = Some(cl);
     }
-    let (l, k) = (median(local), median(cluster));
+    // The first submission is cold (the coordinator and the workers see the mesh for the
+    // first time: it is parsed by the client, the coordinator and each worker); later ones
+    // reuse the workers' prepared-mesh cache, as repeated requests on one part do.
+    let (l0, k0) = (local[0], cluster[0]);
+    println!("## 72,704-face endstop holder, dnaas profile (whole command, seconds)\n");
     println!(
-        "## 72,704-face endstop holder, dnaas profile (median of {}, whole command)\n",
-        args.repeat
+        "| request | plan --local (2 threads) | submit --wait (embedded, 2 workers) | cluster / local |"
     );
-    println!("| mode | seconds |");
-    println!("|---|---:|");
-    println!("| dnaas plan --local (2 threads) | {l:.3} |");
-    println!("| dnaas submit --wait (embedded, 2 workers) | {k:.3} |");
-    println!("| ratio cluster / local | {:.3} |\n", k / l);
+    println!("|---|---:|---:|---:|");
+    println!("| first (cold mesh) | {l0:.3} | {k0:.3} | {:.2} |", k0 / l0);
+    if local.len() > 1 {
+        let (l, k) = (median(local[1..].to_vec()), median(cluster[1..].to_vec()));
+        println!("| later seeds, median of {} | {l:.3} | {k:.3} | {:.2} |", local.len() - 1, k / l);
+    }
+    println!();
 
     let set: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(last.context("no run")?)?)?;
