@@ -8,11 +8,13 @@ use planner::math::Point3;
 use planner::mesh::{LoadOptions, LoadedMesh, Mesh, MeshFormat, MeshHash, load};
 use planner::output::MeshSummary;
 use planner::params::PlanParams;
-use protocol::msg::{GraspsReply, JobState, MeshBlob, MeshSource, Refusal, Refused, SubmitReply, Submission};
+use protocol::msg::{
+    GraspsReply, JobState, MeshBlob, MeshSource, Refusal, Refused, Submission, SubmitReply,
+};
 use protocol::{JobId, ParamsHash, decode, encode};
 
 use crate::engine::{JobKind, JobRecord};
-use crate::store::Store;
+use crate::store::{MeshMeta, Store};
 
 fn refused(code: Refusal, message: impl Into<String>) -> Refused {
     Refused { code, message: message.into(), retry_after_ms: None }
@@ -29,7 +31,10 @@ pub(crate) enum Intake {
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
 fn now_ms() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as u64).unwrap_or(0)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
 }
 
 /// A fresh job id: time, a process-wide counter and the process id, in hex.
@@ -63,19 +68,58 @@ pub(crate) fn blob_of(loaded: &LoadedMesh, hash: MeshHash) -> MeshBlob {
 }
 
 /// Parses and validates uploaded bytes (blocking: call off the executor).
-pub(crate) fn load_mesh(data: &[u8], obj: bool, params: &PlanParams) -> Result<(LoadedMesh, MeshHash), Refused> {
-    let opts = LoadOptions { format: obj.then_some(MeshFormat::Obj), units: params.units, ..LoadOptions::default() };
-    let loaded = load(data, &opts).map_err(|e| refused(Refusal::InvalidMesh, e.to_string()))?;
+pub(crate) fn load_mesh(
+    data: &[u8],
+    obj: bool,
+    params: &PlanParams,
+) -> Result<(LoadedMesh, MeshHash), Refused> {
+    let opts = LoadOptions {
+        format: obj.then_some(MeshFormat::Obj),
+        units: params.units,
+        ..LoadOptions::default()
+    };
+    load_with(data, &opts)
+}
+
+/// Parses and validates uploaded bytes with explicit options (blocking).
+pub(crate) fn load_with(
+    data: &[u8],
+    opts: &LoadOptions,
+) -> Result<(LoadedMesh, MeshHash), Refused> {
+    let loaded = load(data, opts).map_err(|e| refused(Refusal::InvalidMesh, e.to_string()))?;
     let hash = loaded.mesh.hash();
     Ok((loaded, hash))
 }
 
-/// Handles a decoded submission (blocking: parses meshes and reads the store).
-pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
-    let sub: Submission = match decode(payload) {
-        Ok(s) => s,
-        Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
+/// Stores a loaded mesh (its blob and its listing facts) and returns its summary.
+pub(crate) fn store_mesh(
+    store: &Store,
+    loaded: &LoadedMesh,
+    hash: MeshHash,
+) -> Result<MeshSummary, crate::store::StoreError> {
+    let s = summary(&loaded.mesh, hash, &loaded.report);
+    store.put_mesh(&hash, &encode(&blob_of(loaded, hash)))?;
+    let meta = MeshMeta {
+        vertices: s.vertices,
+        faces: s.faces,
+        closed: s.closed,
+        bounds: s.bounds,
+        created_ms: now_ms(),
     };
+    store.put_mesh_meta(&hash, &meta)?;
+    Ok(s)
+}
+
+/// Decodes a zenoh submission payload and handles it (blocking: see [`intake`]).
+pub(crate) fn intake_bytes(store: &Store, payload: &[u8]) -> Intake {
+    match decode::<Submission>(payload) {
+        Ok(sub) => intake(store, sub),
+        Err(e) => Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
+    }
+}
+
+/// Handles a decoded submission (blocking: parses meshes and reads the store).
+pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
     let req = match sub {
         Submission::Noop { tasks } => {
             return Intake::Queue(JobRecord {
@@ -89,11 +133,16 @@ pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
         Submission::Plan(r) => r,
     };
     if let Err(e) = req.params.validate() {
-        return Intake::Answer(SubmitReply::Refused(refused(Refusal::InvalidParams, e.to_string())));
+        return Intake::Answer(SubmitReply::Refused(refused(
+            Refusal::InvalidParams,
+            e.to_string(),
+        )));
     }
     let params_hash = match ParamsHash::new(planner::pipeline::params_hash(&req.params)) {
         Ok(h) => h,
-        Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+        Err(e) => {
+            return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string())));
+        }
     };
     let summary = match &req.mesh {
         MeshSource::Bytes { data, obj } => {
@@ -104,10 +153,15 @@ pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
             if let Some(hit) = cached(store, &hash, &params_hash) {
                 return Intake::Answer(hit);
             }
-            if let Err(e) = store.put_mesh(&hash, &encode(&blob_of(&loaded, hash))) {
-                return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string())));
+            match store_mesh(store, &loaded, hash) {
+                Ok(s) => s,
+                Err(e) => {
+                    return Intake::Answer(SubmitReply::Refused(refused(
+                        Refusal::Internal,
+                        e.to_string(),
+                    )));
+                }
             }
-            summary(&loaded.mesh, hash, &loaded.report)
         }
         MeshSource::Hash(hash) => {
             if let Some(hit) = cached(store, hash, &params_hash) {
@@ -115,14 +169,32 @@ pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
             }
             let blob = match store.get_mesh(hash) {
                 Ok(Some(b)) => b,
-                Ok(None) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::UnknownMesh, format!("no mesh {hash} is stored: upload it first")))),
-                Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+                Ok(None) => {
+                    return Intake::Answer(SubmitReply::Refused(refused(
+                        Refusal::UnknownMesh,
+                        format!("no mesh {hash} is stored: upload it first"),
+                    )));
+                }
+                Err(e) => {
+                    return Intake::Answer(SubmitReply::Refused(refused(
+                        Refusal::Internal,
+                        e.to_string(),
+                    )));
+                }
             };
             let blob: MeshBlob = match decode(&blob) {
                 Ok(b) => b,
-                Err(e) => return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string()))),
+                Err(e) => {
+                    return Intake::Answer(SubmitReply::Refused(refused(
+                        Refusal::Internal,
+                        e.to_string(),
+                    )));
+                }
             };
-            let mesh = Mesh { vertices: blob.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(), faces: blob.faces.clone() };
+            let mesh = Mesh {
+                vertices: blob.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(),
+                faces: blob.faces.clone(),
+            };
             summary(&mesh, *hash, &blob.report)
         }
     };

@@ -5,15 +5,19 @@
 //! - [`engine`]: the pure scheduling state machine (events in, commands out).
 //! - `actor`: the engine's thread: batches events, group-commits to the store, then replies.
 //! - `intake`: decode and validate submissions, answer cache hits.
-//! - `serve`: the zenoh queryables, liveliness subscriber and event publisher.
+//! - `ops`: the operations both surfaces share (engine calls, store reads, intake).
+//! - `serve`: the zenoh surface: queryables, liveliness subscriber and event publisher.
+//! - [`http`]: the HTTP surface (axum): the API of DESIGN.md §6 and the embedded viewer.
 //! - [`store`]: sled behind a small API, with quarantine of an unreadable database.
 //! - [`run`]: wires them together on an injected session and shutdown future.
 
 mod actor;
 pub mod engine;
+pub mod http;
 mod intake;
+mod ops;
 pub mod run;
 mod serve;
 pub mod store;
 
-pub use run::{CoordinatorConfig, run};
+pub use run::{Coordinator, CoordinatorConfig, RunError, run};

@@ -9,6 +9,7 @@ use std::time::Duration;
 use clap::Parser;
 use coordinator::CoordinatorConfig;
 use coordinator::engine::EngineConfig;
+use coordinator::http::HttpConfig;
 use protocol::KeySpace;
 use protocol::session::{DEFAULT_ENDPOINT, Mode, zenoh_config};
 
@@ -55,6 +56,46 @@ struct Args {
     /// Long-poll length of an idle worker's claim (ms).
     #[arg(long, default_value_t = 2_000)]
     claim_wait_ms: u64,
+    /// Serve the HTTP API and web viewer here (`off` disables it). Default 127.0.0.1:8080;
+    /// when the default address is taken the coordinator runs without HTTP (with a warning).
+    #[arg(long, value_name = "ADDR|off")]
+    http: Option<String>,
+    /// Do not serve HTTP (same as `--http off`).
+    #[arg(long, conflicts_with = "http")]
+    no_http: bool,
+    /// Largest accepted upload, bytes (also the mesh loader's file limit).
+    #[arg(long, value_name = "BYTES", default_value_t = 64 << 20)]
+    max_upload_bytes: usize,
+    /// HTTP connections served at once; more wait until one closes.
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    http_max_connections: usize,
+    /// Seconds a client has to send a request's headers (and a stalled body's next bytes).
+    #[arg(long, value_name = "S", default_value_t = 10)]
+    http_header_timeout: u64,
+    /// Seconds a client has to send a whole request body.
+    #[arg(long, value_name = "S", default_value_t = 120)]
+    http_body_timeout: u64,
+}
+
+/// The HTTP settings, or `None` when HTTP is off; `explicit` is whether an address was given.
+fn http_config(args: &Args) -> anyhow::Result<Option<(HttpConfig, bool)>> {
+    if args.no_http || args.http.as_deref() == Some("off") {
+        return Ok(None);
+    }
+    let explicit = args.http.is_some();
+    let addr = args.http.as_deref().unwrap_or(coordinator::http::DEFAULT_ADDR);
+    let addr: std::net::SocketAddr = addr.parse().map_err(|e| {
+        anyhow::anyhow!("--http {addr:?} is not an address like 127.0.0.1:8080: {e}")
+    })?;
+    let cfg = HttpConfig {
+        addr,
+        max_upload_bytes: args.max_upload_bytes.max(1),
+        max_connections: args.http_max_connections.max(1),
+        header_timeout: Duration::from_secs(args.http_header_timeout.max(1)),
+        body_timeout: Duration::from_secs(args.http_body_timeout.max(1)),
+        ..HttpConfig::default()
+    };
+    Ok(Some((cfg, explicit)))
 }
 
 async fn shutdown_signal() {
@@ -74,18 +115,40 @@ async fn shutdown_signal() {
 
 async fn run(args: Args) -> anyhow::Result<()> {
     let keys = KeySpace::new(&args.prefix)?;
+    let mut http = http_config(&args)?;
+    if let Some((h, false)) = &http {
+        // The default address: if something else holds it, run without HTTP rather than fail.
+        if let Err(e) = std::net::TcpListener::bind(h.addr) {
+            tracing::warn!(addr = %h.addr, error = %e, "HTTP disabled: the default address is taken (use --http ADDR)");
+            eprintln!(
+                "dnaas-coordinator: HTTP disabled: {} is taken ({e}); use --http ADDR",
+                h.addr
+            );
+            http = None;
+        }
+    }
     let (mode, listen) = if args.connect.is_empty() {
-        let l = if args.listen.is_empty() { vec![DEFAULT_ENDPOINT.to_string()] } else { args.listen.clone() };
+        let l = if args.listen.is_empty() {
+            vec![DEFAULT_ENDPOINT.to_string()]
+        } else {
+            args.listen.clone()
+        };
         (Mode::Router, l)
     } else {
         (Mode::Client, Vec::new())
     };
     let config = zenoh_config(mode, &listen, &args.connect, args.zenoh_config.as_deref(), false)?;
-    let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
     if mode == Mode::Router {
         eprintln!("dnaas-coordinator: routing on {} (db {})", listen.join(", "), args.db.display());
     } else {
-        eprintln!("dnaas-coordinator: connected to {} (db {})", args.connect.join(", "), args.db.display());
+        eprintln!(
+            "dnaas-coordinator: connected to {} (db {})",
+            args.connect.join(", "),
+            args.db.display()
+        );
     }
     let engine = EngineConfig {
         lease_ms: args.lease_ms.max(100),
@@ -103,7 +166,7 @@ async fn run(args: Args) -> anyhow::Result<()> {
         worker_slots: args.worker_slots,
         worker_threads: args.worker_threads,
     };
-    coordinator::run(session.clone(), cfg, shutdown_signal()).await?;
+    coordinator::run(session.clone(), cfg, http.map(|(h, _)| h), shutdown_signal()).await?;
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }
@@ -112,7 +175,10 @@ fn main() -> ExitCode {
     let args = Args::parse();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
+        )
         .init();
     let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
         Ok(rt) => rt,

@@ -1,5 +1,6 @@
 //! Starting and stopping a coordinator on a session the caller opened (router mode for the
-//! embedded default, client mode behind zenohd), with optional in-process workers.
+//! embedded default, client mode behind zenohd), with optional in-process workers and the
+//! HTTP API.
 
 use std::future::Future;
 use std::path::PathBuf;
@@ -13,7 +14,9 @@ use zenoh::Session;
 
 use crate::actor;
 use crate::engine::{Engine, EngineConfig, Event};
-use crate::serve::{self, Ctx};
+use crate::http::HttpConfig;
+use crate::ops::Ctx;
+use crate::serve;
 use crate::store::{OpenOutcome, Store};
 
 /// Coordinator settings.
@@ -44,15 +47,110 @@ pub enum RunError {
     /// zenoh refused a declaration.
     #[error(transparent)]
     Zenoh(#[from] serve::ZenohError),
+    /// The HTTP listener could not be bound.
+    #[error("cannot listen for HTTP on {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: std::net::SocketAddr,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
     /// A blocking task panicked.
     #[error("internal: {0}")]
     Internal(String),
 }
 
-/// Runs the coordinator until `shutdown` resolves.
-pub async fn run(session: Session, cfg: CoordinatorConfig, shutdown: impl Future<Output = ()>) -> Result<(), RunError> {
-    let db = cfg.db.clone();
-    let (store, epoch, recovered) = tokio::task::spawn_blocking(move || -> Result<_, RunError> {
+/// A started coordinator: queryables declared, engine thread and in-process workers running.
+/// Serve HTTP on it with [`Coordinator::http_router`]; stop it with [`Coordinator::stop`].
+pub struct Coordinator {
+    ctx: Arc<Ctx>,
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+    workers: Vec<tokio::task::JoinHandle<()>>,
+    stop_workers: watch::Sender<bool>,
+    stop_http: watch::Sender<bool>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+/// Runs the coordinator until `shutdown` resolves, serving HTTP when `http` is given
+/// (the listener is bound here; a bind failure is an error before anything starts).
+pub async fn run(
+    session: Session,
+    cfg: CoordinatorConfig,
+    http: Option<HttpConfig>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), RunError> {
+    let listener = match &http {
+        Some(h) => Some(
+            tokio::net::TcpListener::bind(h.addr)
+                .await
+                .map_err(|e| RunError::Bind { addr: h.addr, source: e })?,
+        ),
+        None => None,
+    };
+    let coordinator = Coordinator::start(session, cfg).await?;
+    let server = match (http, listener) {
+        (Some(h), Some(l)) => {
+            let local = l.local_addr().map_err(|e| RunError::Bind { addr: h.addr, source: e })?;
+            if crate::http::viewer_embedded() {
+                tracing::info!("web viewer at http://{local}/");
+            } else {
+                tracing::warn!("HTTP API at http://{local}/ (viewer not embedded in this build)");
+            }
+            let router = coordinator.http_router(&h);
+            let mut rx = coordinator.stop_http.subscribe();
+            let stop = async move {
+                let _ = rx.wait_for(|v| *v).await;
+            };
+            Some(tokio::spawn(crate::http::serve(l, router, h, stop)))
+        }
+        _ => None,
+    };
+    shutdown.await;
+    tracing::info!("coordinator shutting down");
+    coordinator.stop_http.send_replace(true);
+    if let Some(s) = server {
+        match s.await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!(error = %e, "HTTP server stopped with an error"),
+            Err(e) => tracing::warn!(error = %e, "HTTP server task failed"),
+        }
+    }
+    coordinator.stop().await;
+    Ok(())
+}
+
+impl Coordinator {
+    /// The HTTP API and viewer over this coordinator (no socket: serve it with
+    /// [`crate::http::serve`], or call it in process).
+    pub fn http_router(&self, cfg: &HttpConfig) -> axum::Router {
+        crate::http::router(crate::http::AppState::new(
+            self.ctx.clone(),
+            cfg,
+            self.stop_http.subscribe(),
+        ))
+    }
+
+    /// Stops the workers, the queryables and the engine thread.
+    pub async fn stop(self) {
+        let _ = self.stop_http.send(true);
+        let _ = self.stop_workers.send(true);
+        for w in self.workers {
+            let _ = tokio::time::timeout(Duration::from_secs(10), w).await;
+        }
+        for t in self.tasks {
+            t.abort();
+        }
+        self.ctx.engine.stop();
+        let thread = self.thread;
+        let _ = tokio::task::spawn_blocking(move || thread.join()).await;
+    }
+
+    /// Opens the store, recovers unfinished jobs, declares the queryables and starts the
+    /// engine thread and the in-process workers.
+    pub async fn start(session: Session, cfg: CoordinatorConfig) -> Result<Coordinator, RunError> {
+        let db = cfg.db.clone();
+        let (store, epoch, recovered) = tokio::task::spawn_blocking(move || -> Result<_, RunError> {
         let (store, outcome) = Store::open(&db)?;
         if let OpenOutcome::Quarantined(p) = &outcome {
             tracing::error!(moved_to = %p.display(), "the database was unreadable: started with an empty one");
@@ -75,61 +173,68 @@ pub async fn run(session: Session, cfg: CoordinatorConfig, shutdown: impl Future
     })
     .await
     .map_err(|e| RunError::Internal(e.to_string()))??;
-    let resumed = recovered.iter().filter(|e| matches!(e, Event::Recover { record, .. } if !record.state.is_terminal())).count();
-    tracing::info!(epoch, resumed, db = %cfg.db.display(), "coordinator starting");
+        let resumed = recovered
+            .iter()
+            .filter(|e| matches!(e, Event::Recover { record, .. } if !record.state.is_terminal()))
+            .count();
+        tracing::info!(epoch, resumed, db = %cfg.db.display(), "coordinator starting");
 
-    let (events_tx, events_rx) = mpsc::unbounded_channel();
-    let (engine, thread) = actor::spawn(Engine::new(cfg.engine.clone(), epoch), store.clone(), events_tx);
-    for e in recovered {
-        engine.notify(e);
-    }
-    let ctx = Arc::new(Ctx {
-        session: session.clone(),
-        keys: cfg.keys.clone(),
-        engine: engine.clone(),
-        store,
-        claim_wait_ms: cfg.claim_wait_ms,
-        origin: Instant::now(),
-    });
-    let tasks = serve::start(ctx, events_rx).await?;
-
-    let (stop_tx, stop_rx) = watch::channel(false);
-    let mut workers = Vec::new();
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
-    for i in 0..cfg.workers {
-        let threads = if cfg.worker_threads == 0 { (cores / cfg.workers.max(1) as usize).max(1) } else { cfg.worker_threads };
-        let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id())).map_err(|e| RunError::Internal(e.to_string()))?;
-        let wcfg = worker::WorkerConfig {
-            id,
-            slots: cfg.worker_slots.max(1),
-            threads,
+        let (events_tx, events_rx) = mpsc::unbounded_channel();
+        let (engine, thread) =
+            actor::spawn(Engine::new(cfg.engine.clone(), epoch), store.clone(), events_tx);
+        for e in recovered {
+            engine.notify(e);
+        }
+        let ctx = Arc::new(Ctx {
+            session: session.clone(),
             keys: cfg.keys.clone(),
-            mesh_cache: 8,
-            drain: Duration::from_secs(5),
-            faults: worker::Faults::default(),
-        };
-        let mut rx = stop_rx.clone();
-        let s = session.clone();
-        workers.push(tokio::spawn(async move {
-            let stop = async move {
-                let _ = rx.wait_for(|v| *v).await;
+            engine: engine.clone(),
+            store,
+            claim_wait_ms: cfg.claim_wait_ms,
+            origin: Instant::now(),
+            events: tokio::sync::broadcast::channel(1024).0,
+        });
+        let tasks = serve::start(ctx.clone(), events_rx).await?;
+
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let mut workers = Vec::new();
+        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
+        for i in 0..cfg.workers {
+            let threads = if cfg.worker_threads == 0 {
+                (cores / cfg.workers.max(1) as usize).max(1)
+            } else {
+                cfg.worker_threads
             };
-            if let Err(e) = worker::run(s, wcfg, stop).await {
-                tracing::error!(error = %e, "in-process worker stopped");
-            }
-        }));
+            let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id()))
+                .map_err(|e| RunError::Internal(e.to_string()))?;
+            let wcfg = worker::WorkerConfig {
+                id,
+                slots: cfg.worker_slots.max(1),
+                threads,
+                keys: cfg.keys.clone(),
+                mesh_cache: 8,
+                drain: Duration::from_secs(5),
+                faults: worker::Faults::default(),
+            };
+            let mut rx = stop_rx.clone();
+            let s = session.clone();
+            workers.push(tokio::spawn(async move {
+                let stop = async move {
+                    let _ = rx.wait_for(|v| *v).await;
+                };
+                if let Err(e) = worker::run(s, wcfg, stop).await {
+                    tracing::error!(error = %e, "in-process worker stopped");
+                }
+            }));
+        }
+        tracing::info!(workers = cfg.workers, "coordinator ready");
+        Ok(Coordinator {
+            ctx,
+            tasks,
+            workers,
+            stop_workers: stop_tx,
+            stop_http: watch::channel(false).0,
+            thread,
+        })
     }
-    tracing::info!(workers = cfg.workers, "coordinator ready");
-    shutdown.await;
-    tracing::info!("coordinator shutting down");
-    let _ = stop_tx.send(true);
-    for w in workers {
-        let _ = tokio::time::timeout(Duration::from_secs(10), w).await;
-    }
-    for t in tasks {
-        t.abort();
-    }
-    engine.stop();
-    let _ = tokio::task::spawn_blocking(move || thread.join()).await;
-    Ok(())
 }

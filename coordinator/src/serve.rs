@@ -1,41 +1,22 @@
 //! The coordinator's zenoh surface: one queryable per key of DESIGN.md §3, each served by
 //! a receive loop that spawns a task per query (no work in zenoh callbacks), the worker
-//! liveliness subscriber, and the event publisher.
+//! liveliness subscriber, and the event publisher (which also feeds the in-process event
+//! broadcast). The work of each query is an operation of [`crate::ops`], shared with HTTP.
 
 use std::sync::Arc;
 
 use protocol::msg::{
-    ClaimReply, ClaimRequest, CompleteRequest, GraspsReply, JobEvent, Refusal,
-    Refused, RenewRequest, StatusReply, SubmitReply,
+    ClaimReply, ClaimRequest, CompleteRequest, GraspsReply, JobEvent, Refusal, Refused,
+    RenewRequest, StatusReply,
 };
-use protocol::{JobId, KeySpace, decode, encode};
+use protocol::{JobId, decode, encode};
 use tokio::sync::mpsc;
-use zenoh::Session;
 use zenoh::key_expr::KeyExpr;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
-use crate::actor::EngineHandle;
 use crate::engine::{Event, Reply};
-use crate::intake::{Intake, intake};
-use crate::store::Store;
-
-/// Shared state of the query handlers.
-pub(crate) struct Ctx {
-    pub(crate) session: Session,
-    pub(crate) keys: KeySpace,
-    pub(crate) engine: EngineHandle,
-    pub(crate) store: Store,
-    /// Long-poll length of a claim with no work (ms).
-    pub(crate) claim_wait_ms: u64,
-    pub(crate) origin: std::time::Instant,
-}
-
-impl Ctx {
-    fn now(&self) -> u64 {
-        self.origin.elapsed().as_millis() as u64
-    }
-}
+use crate::ops::{self, Ctx};
 
 /// zenoh's error type, wrapped once.
 #[derive(Debug, thiserror::Error)]
@@ -57,12 +38,21 @@ fn bad(message: impl Into<String>) -> Refused {
 }
 
 /// Declares `key` as a queryable and serves every query with `handler` in its own task.
-async fn serve<F, Fut>(ctx: &Arc<Ctx>, key: KeyExpr<'static>, handler: F) -> Result<tokio::task::JoinHandle<()>, ZenohError>
+async fn serve<F, Fut>(
+    ctx: &Arc<Ctx>,
+    key: KeyExpr<'static>,
+    handler: F,
+) -> Result<tokio::task::JoinHandle<()>, ZenohError>
 where
     F: Fn(Arc<Ctx>, Query) -> Fut + Send + Sync + 'static,
     Fut: std::future::Future<Output = ()> + Send + 'static,
 {
-    let q = ctx.session.declare_queryable(key.clone()).complete(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let q = ctx
+        .session
+        .declare_queryable(key.clone())
+        .complete(true)
+        .await
+        .map_err(|e| ZenohError(e.to_string()))?;
     let ctx = ctx.clone();
     Ok(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
@@ -73,7 +63,10 @@ where
 }
 
 /// Declares every queryable and subscriber; returns their tasks.
-pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(JobId, JobEvent)>) -> Result<Vec<tokio::task::JoinHandle<()>>, ZenohError> {
+pub(crate) async fn start(
+    ctx: Arc<Ctx>,
+    mut events: mpsc::UnboundedReceiver<(JobId, JobEvent)>,
+) -> Result<Vec<tokio::task::JoinHandle<()>>, ZenohError> {
     let k = ctx.keys.clone();
     let mut tasks = vec![
         serve(&ctx, k.jobs_submit(), handle_submit).await?,
@@ -88,7 +81,13 @@ pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(Jo
         serve(&ctx, k.cluster_workers(), handle_workers).await?,
     ];
     // Worker liveliness.
-    let sub = ctx.session.liveliness().declare_subscriber(k.workers_all()).history(true).await.map_err(|e| ZenohError(e.to_string()))?;
+    let sub = ctx
+        .session
+        .liveliness()
+        .declare_subscriber(k.workers_all())
+        .history(true)
+        .await
+        .map_err(|e| ZenohError(e.to_string()))?;
     let c = ctx.clone();
     tasks.push(tokio::spawn(async move {
         while let Ok(s) = sub.recv_async().await {
@@ -109,6 +108,8 @@ pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(Jo
     let c = ctx.clone();
     tasks.push(tokio::spawn(async move {
         while let Some((job, event)) = events.recv().await {
+            // In-process subscribers (HTTP SSE); none listening is fine.
+            let _ = c.events.send((job.clone(), event.clone()));
             if let Err(e) = c.session.put(c.keys.job_events(&job), encode(&event)).await {
                 tracing::debug!(error = %e, "event not published");
             }
@@ -118,23 +119,7 @@ pub(crate) async fn start(ctx: Arc<Ctx>, mut events: mpsc::UnboundedReceiver<(Jo
 }
 
 async fn handle_submit(ctx: Arc<Ctx>, q: Query) {
-    let body = payload(&q);
-    let store = ctx.store.clone();
-    let outcome = tokio::task::spawn_blocking(move || intake(&store, &body)).await;
-    let answer = match outcome {
-        Ok(Intake::Answer(a)) => a,
-        Ok(Intake::Queue(record)) => {
-            let span = tracing::info_span!("job", job = %record.id);
-            let _e = span.enter();
-            tracing::info!("job accepted");
-            drop(_e);
-            match ctx.engine.call(move |token| Event::Submit { token, record }).await {
-                Ok(Reply::Submit(r)) => r,
-                _ => SubmitReply::Refused(Refused { code: Refusal::Internal, message: "the coordinator is shutting down".into(), retry_after_ms: Some(1000) }),
-            }
-        }
-        Err(e) => SubmitReply::Refused(Refused { code: Refusal::Internal, message: format!("intake failed: {e}"), retry_after_ms: None }),
-    };
+    let answer = ops::submit_bytes(&ctx, payload(&q)).await;
     reply(&q, encode(&answer)).await;
 }
 
@@ -146,7 +131,13 @@ async fn handle_claim(ctx: Arc<Ctx>, q: Query) {
     let wait_until = ctx.now() + ctx.claim_wait_ms;
     let r = ctx
         .engine
-        .call(move |token| Event::Claim { token, worker: req.worker, slots: req.slots, capacity: req.capacity, wait_until })
+        .call(move |token| Event::Claim {
+            token,
+            worker: req.worker,
+            slots: req.slots,
+            capacity: req.capacity,
+            wait_until,
+        })
         .await;
     if let Ok(Reply::Claim(c)) = r {
         reply(&q, encode(&c)).await;
@@ -180,12 +171,16 @@ async fn handle_complete(ctx: Arc<Ctx>, q: Query) {
     }
 }
 
+fn status_reply(r: Result<protocol::msg::JobStatus, Refused>) -> StatusReply {
+    match r {
+        Ok(s) => StatusReply::Status(s),
+        Err(r) => StatusReply::Refused(r),
+    }
+}
+
 async fn handle_status(ctx: Arc<Ctx>, q: Query) {
     let answer = match ctx.keys.parse_job(q.key_expr().as_str()) {
-        Ok((job, _)) => match ctx.engine.call(move |token| Event::Status { token, job }).await {
-            Ok(Reply::Status(s)) => s,
-            _ => return,
-        },
+        Ok((job, _)) => status_reply(ops::status(&ctx, job).await),
         Err(e) => StatusReply::Refused(bad(e.to_string())),
     };
     reply(&q, encode(&answer)).await;
@@ -193,23 +188,20 @@ async fn handle_status(ctx: Arc<Ctx>, q: Query) {
 
 async fn handle_cancel(ctx: Arc<Ctx>, q: Query) {
     let answer = match ctx.keys.parse_job(q.key_expr().as_str()) {
-        Ok((job, _)) => match ctx.engine.call(move |token| Event::Cancel { token, job }).await {
-            Ok(Reply::Status(s)) => s,
-            _ => return,
-        },
+        Ok((job, _)) => status_reply(ops::cancel(&ctx, job).await),
         Err(e) => StatusReply::Refused(bad(e.to_string())),
     };
     reply(&q, encode(&answer)).await;
 }
 
 async fn handle_list(ctx: Arc<Ctx>, q: Query) {
-    if let Ok(Reply::List(l)) = ctx.engine.call(|token| Event::List { token }).await {
+    if let Ok(l) = ops::list(&ctx).await {
         reply(&q, encode(&l)).await;
     }
 }
 
 async fn handle_workers(ctx: Arc<Ctx>, q: Query) {
-    if let Ok(Reply::Workers(w)) = ctx.engine.call(|token| Event::Workers { token }).await {
+    if let Ok(w) = ops::workers(&ctx).await {
         reply(&q, encode(&w)).await;
     }
 }
@@ -219,11 +211,10 @@ async fn handle_mesh(ctx: Arc<Ctx>, q: Query) {
         let _ = q.reply_err("malformed mesh key").await;
         return;
     };
-    let store = ctx.store.clone();
-    match tokio::task::spawn_blocking(move || store.get_mesh(&hash)).await {
-        Ok(Ok(Some(bytes))) => reply(&q, bytes).await,
-        _ => {
-            let _ = q.reply_err(format!("no mesh {hash}")).await;
+    match ops::mesh_blob(&ctx, hash).await {
+        Ok(bytes) => reply(&q, bytes).await,
+        Err(r) => {
+            let _ = q.reply_err(r.message).await;
         }
     }
 }
@@ -236,23 +227,20 @@ async fn handle_grasps(ctx: Arc<Ctx>, q: Query) {
             return;
         }
     };
-    let store = ctx.store.clone();
-    let r = tokio::task::spawn_blocking(move || match params {
-        None => store.list_grasp_sets(&mesh).map(|l| encode(&GraspsReply::List(l))),
-        Some(p) => store.get_grasp_set(&mesh, &p).map(|s| {
-            s.unwrap_or_else(|| {
-                encode(&GraspsReply::Refused(Refused {
-                    code: Refusal::UnknownMesh,
-                    message: format!("no grasp set for mesh {mesh} with params {p}"),
-                    retry_after_ms: None,
-                }))
-            })
-        }),
-    })
-    .await;
+    let r = match params {
+        None => ops::grasp_sets(&ctx, mesh).await.map(|l| encode(&GraspsReply::List(l))),
+        Some(p) => match ops::grasp_set_bytes(&ctx, mesh, p.clone()).await {
+            Ok(Some(bytes)) => Ok(bytes),
+            Ok(None) => Ok(encode(&GraspsReply::Refused(ops::refused(
+                Refusal::UnknownMesh,
+                format!("no grasp set for mesh {mesh} with params {p}"),
+            )))),
+            Err(e) => Err(e),
+        },
+    };
     match r {
-        Ok(Ok(bytes)) => reply(&q, bytes).await,
-        _ => {
+        Ok(bytes) => reply(&q, bytes).await,
+        Err(_) => {
             let _ = q.reply_err("storage error").await;
         }
     }

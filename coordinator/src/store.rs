@@ -51,11 +51,28 @@ struct SetMeta {
     created_ms: u64,
 }
 
+/// What the mesh listing shows of a stored mesh (kept beside its blob, so listing never
+/// decodes whole meshes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshMeta {
+    /// Unique vertices.
+    pub vertices: usize,
+    /// Triangles.
+    pub faces: usize,
+    /// Watertight and manifold.
+    pub closed: bool,
+    /// Axis-aligned bounds `[min, max]`, metres.
+    pub bounds: [[f64; 3]; 2],
+    /// Milliseconds since the Unix epoch when first stored.
+    pub created_ms: u64,
+}
+
 /// The coordinator's database.
 #[derive(Clone)]
 pub struct Store {
     db: sled::Db,
     meshes: sled::Tree,
+    mesh_meta: sled::Tree,
     sets: sled::Tree,
     set_meta: sled::Tree,
     jobs: sled::Tree,
@@ -107,6 +124,7 @@ impl Store {
         };
         let store = Store {
             meshes: db.open_tree("meshes")?,
+            mesh_meta: db.open_tree("mesh_meta")?,
             sets: db.open_tree("grasp_sets")?,
             set_meta: db.open_tree("grasp_set_meta")?,
             jobs: db.open_tree("jobs")?,
@@ -126,6 +144,36 @@ impl Store {
     pub fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
         self.meshes.insert(hash.0, blob)?;
         Ok(())
+    }
+
+    /// Stores the listing facts of a mesh, unless it has them already (keeps `created_ms`).
+    pub fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
+        let _ = self.mesh_meta.compare_and_swap(hash.0, None::<&[u8]>, Some(encode(meta)))?;
+        Ok(())
+    }
+
+    /// Every stored mesh with its listing facts (`None` for meshes stored without them).
+    pub fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
+        let mut out = Vec::new();
+        for k in self.meshes.iter().keys() {
+            let k = k?;
+            let Ok(bytes) = <[u8; 32]>::try_from(k.as_ref()) else { continue };
+            let hash = MeshHash(bytes);
+            let meta = match self.mesh_meta.get(hash.0)? {
+                Some(v) => Some(decode(&v).map_err(|source| StoreError::Decode {
+                    key: format!("mesh_meta/{hash}"),
+                    source,
+                })?),
+                None => None,
+            };
+            out.push((hash, meta));
+        }
+        Ok(out)
+    }
+
+    /// Whether a mesh is stored.
+    pub fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
+        Ok(self.meshes.contains_key(hash.0)?)
     }
 
     /// The encoded `MeshBlob` of `hash`.
@@ -149,7 +197,11 @@ impl Store {
     }
 
     /// The encoded `GraspSet` for (mesh, params).
-    pub fn get_grasp_set(&self, mesh: &MeshHash, params: &ParamsHash) -> Result<Option<Vec<u8>>, StoreError> {
+    pub fn get_grasp_set(
+        &self,
+        mesh: &MeshHash,
+        params: &ParamsHash,
+    ) -> Result<Option<Vec<u8>>, StoreError> {
         Ok(self.sets.get(set_key(mesh, params))?.map(|v| v.to_vec()))
     }
 
@@ -158,9 +210,12 @@ impl Store {
         let mut out = Vec::new();
         for kv in self.set_meta.scan_prefix(mesh.0) {
             let (k, v) = kv?;
-            let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else { continue };
+            let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else {
+                continue;
+            };
             let Ok(params_hash) = ParamsHash::new(params_hash) else { continue };
-            let meta: SetMeta = decode(&v).map_err(|source| StoreError::Decode { key: "grasp_set_meta".into(), source })?;
+            let meta: SetMeta = decode(&v)
+                .map_err(|source| StoreError::Decode { key: "grasp_set_meta".into(), source })?;
             out.push(GraspSetEntry { params_hash, job: meta.job, created_ms: meta.created_ms });
         }
         Ok(out)
@@ -219,7 +274,12 @@ impl Store {
 
     /// A persistent counter, incremented and flushed: the coordinator's epoch.
     pub fn next_epoch(&self) -> Result<u32, StoreError> {
-        let old = self.db.get("epoch")?.and_then(|v| v.as_ref().try_into().ok()).map(u32::from_le_bytes).unwrap_or(0);
+        let old = self
+            .db
+            .get("epoch")?
+            .and_then(|v| v.as_ref().try_into().ok())
+            .map(u32::from_le_bytes)
+            .unwrap_or(0);
         let new = old.wrapping_add(1);
         self.db.insert("epoch", &new.to_le_bytes())?;
         self.flush()?;

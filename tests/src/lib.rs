@@ -124,6 +124,7 @@ impl Cluster {
         let child = Command::new(bin("dnaas-coordinator"))
             .arg("--listen")
             .arg(self.endpoint())
+            .arg("--no-http")
             .arg("--db")
             .arg(self.path("db"))
             .args(&self.coordinator_args)

@@ -1,0 +1,203 @@
+//! Mesh routes: upload (parsed and validated by the planner behind its panic boundary,
+//! stored by canonical hash), the canonical OBJ, the listing, and a mesh's cached grasp sets.
+
+use axum::Json;
+use axum::body::Body;
+use axum::extract::rejection::QueryRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use planner::mesh::{Limits, LoadOptions, MeshFormat, MeshHash, Units};
+use protocol::ParamsHash;
+use protocol::msg::Refusal;
+use serde::{Deserialize, Serialize};
+
+use crate::http::body::read_body;
+use crate::http::{ApiError, AppState};
+use crate::ops;
+
+/// Parses a mesh hash path segment.
+pub(crate) fn parse_mesh(s: &str) -> Result<MeshHash, ApiError> {
+    s.parse().map_err(|_| {
+        ApiError::BadRequest(format!("{s:?} is not a mesh hash (64 lowercase hex digits)"))
+    })
+}
+
+fn parse_params_hash(s: &str) -> Result<ParamsHash, ApiError> {
+    ParamsHash::new(s.to_string())
+        .map_err(|e| ApiError::BadRequest(format!("{s:?} is not a params hash: {e}")))
+}
+
+/// A JSON body with a long cache lifetime (content addressed by the hashes in its URL).
+pub(crate) fn immutable_json(bytes: Vec<u8>) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, HeaderValue::from_static("application/json")),
+            (header::CACHE_CONTROL, HeaderValue::from_static("public, max-age=3600")),
+        ],
+        bytes,
+    )
+        .into_response()
+}
+
+/// Query of the upload.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct UploadQuery {
+    /// `obj`, `stl` (binary or ASCII, detected) or absent (detected from the bytes).
+    format: Option<String>,
+    /// Units of the file's coordinates (default `m`); the stored mesh is in metres.
+    units: Option<Units>,
+}
+
+#[derive(Serialize)]
+struct Uploaded {
+    mesh_hash: String,
+    vertices: usize,
+    faces: usize,
+    closed: bool,
+    warnings: Vec<String>,
+    bounds: [[f64; 3]; 2],
+}
+
+/// `POST /api/v1/meshes`: body = the mesh file.
+pub(crate) async fn upload(
+    State(st): State<AppState>,
+    query: Result<Query<UploadQuery>, QueryRejection>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, ApiError> {
+    let Query(q) = query.map_err(|e| ApiError::BadRequest(e.body_text()))?;
+    let format = match q.format.as_deref() {
+        None => None,
+        Some("obj") => Some(MeshFormat::Obj),
+        Some("stl") => None,
+        Some(other) => {
+            return Err(ApiError::BadRequest(format!(
+                "format {other:?} is not one of \"obj\", \"stl\""
+            )));
+        }
+    };
+    let bytes =
+        read_body(&headers, body, st.max_upload_bytes, st.body_idle, st.body_timeout).await?;
+    if bytes.is_empty() {
+        return Err(ApiError::Refused(ops::refused(
+            Refusal::InvalidMesh,
+            "the body is empty: send the mesh file (OBJ or STL) as the request body",
+        )));
+    }
+    let limits = Limits { max_bytes: st.max_upload_bytes, ..Limits::default() };
+    let opts = LoadOptions { format, units: q.units.unwrap_or_default(), limits };
+    let s = ops::upload_mesh(&st.ctx, bytes, opts).await?;
+    tracing::info!(mesh = %s.hash, faces = s.faces, "mesh uploaded");
+    let location = format!("/api/v1/meshes/{}", s.hash);
+    let body = Uploaded {
+        mesh_hash: s.hash.to_string(),
+        vertices: s.vertices,
+        faces: s.faces,
+        closed: s.closed,
+        warnings: s.warnings,
+        bounds: s.bounds,
+    };
+    let mut resp = (StatusCode::CREATED, Json(body)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        resp.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(resp)
+}
+
+#[derive(Serialize)]
+struct MeshEntry {
+    hash: String,
+    vertices: usize,
+    faces: usize,
+    closed: bool,
+    bounds: [[f64; 3]; 2],
+    created_ms: u64,
+}
+
+/// `GET /api/v1/meshes`: `{meshes: [{hash, vertices, faces, closed, bounds, created_ms}]}`,
+/// newest first.
+pub(crate) async fn list(State(st): State<AppState>) -> Result<Response, ApiError> {
+    let mut meshes: Vec<MeshEntry> = ops::list_meshes(&st.ctx)
+        .await?
+        .into_iter()
+        .map(|(h, m)| MeshEntry {
+            hash: h.to_string(),
+            vertices: m.vertices,
+            faces: m.faces,
+            closed: m.closed,
+            bounds: m.bounds,
+            created_ms: m.created_ms,
+        })
+        .collect();
+    meshes.sort_by(|a, b| b.created_ms.cmp(&a.created_ms).then_with(|| a.hash.cmp(&b.hash)));
+    Ok(Json(serde_json::json!({ "meshes": meshes })).into_response())
+}
+
+/// `GET /api/v1/meshes/{hash}`: the canonical mesh as OBJ.
+pub(crate) async fn obj(
+    State(st): State<AppState>,
+    Path(hash): Path<String>,
+) -> Result<Response, ApiError> {
+    let hash = parse_mesh(&hash)?;
+    let text = ops::mesh_obj(&st.ctx, hash).await?;
+    let disposition = format!("attachment; filename=\"{hash}.obj\"");
+    let mut resp = (
+        [
+            (header::CONTENT_TYPE, HeaderValue::from_static("model/obj")),
+            (header::CACHE_CONTROL, HeaderValue::from_static("public, max-age=3600")),
+        ],
+        text,
+    )
+        .into_response();
+    if let Ok(v) = HeaderValue::from_str(&disposition) {
+        resp.headers_mut().insert(header::CONTENT_DISPOSITION, v);
+    }
+    Ok(resp)
+}
+
+#[derive(Serialize)]
+struct SetEntry {
+    params_hash: String,
+    job_id: String,
+    /// Milliseconds since the Unix epoch at completion.
+    created: u64,
+}
+
+/// `GET /api/v1/meshes/{hash}/grasp-sets`: `[{params_hash, job_id, created}]`.
+pub(crate) async fn grasp_sets(
+    State(st): State<AppState>,
+    Path(hash): Path<String>,
+) -> Result<Response, ApiError> {
+    let hash = parse_mesh(&hash)?;
+    let sets = ops::grasp_sets(&st.ctx, hash).await?;
+    if sets.is_empty() && !ops::has_mesh(&st.ctx, hash).await? {
+        return Err(ApiError::Refused(ops::refused(
+            Refusal::UnknownMesh,
+            format!("no mesh {hash} is stored"),
+        )));
+    }
+    let out: Vec<SetEntry> = sets
+        .into_iter()
+        .map(|e| SetEntry {
+            params_hash: e.params_hash.as_str().to_string(),
+            job_id: e.job.as_str().to_string(),
+            created: e.created_ms,
+        })
+        .collect();
+    Ok(Json(out).into_response())
+}
+
+/// `GET /api/v1/meshes/{hash}/grasp-sets/{params_hash}`: the grasp set.
+pub(crate) async fn grasp_set(
+    State(st): State<AppState>,
+    Path((hash, params)): Path<(String, String)>,
+) -> Result<Response, ApiError> {
+    let hash = parse_mesh(&hash)?;
+    let params = parse_params_hash(&params)?;
+    let set = ops::grasp_set(&st.ctx, hash, params).await?;
+    let bytes = serde_json::to_vec(&set)
+        .map_err(|e| ApiError::Refused(ops::refused(Refusal::Internal, e.to_string())))?;
+    Ok(immutable_json(bytes))
+}

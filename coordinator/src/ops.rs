@@ -1,0 +1,247 @@
+//! The coordinator's operations, shared by its two surfaces: the zenoh queryables (`serve`)
+//! and the HTTP API (`http`). Each operation is one engine call or one store read (blocking
+//! work on `spawn_blocking`), and fails with the protocol's [`Refused`], which both surfaces
+//! translate (a zenoh reply, an HTTP status). Nothing here knows about either transport.
+
+use std::sync::Arc;
+
+use planner::mesh::{LoadOptions, MeshHash};
+use planner::output::{GraspSet, MeshSummary};
+use protocol::msg::{
+    GraspSetEntry, GraspsReply, JobEvent, JobList, JobStatus, MeshBlob, Refusal, Refused,
+    StatusReply, Submission, SubmitReply, WorkerList,
+};
+use protocol::{JobId, KeySpace, ParamsHash, decode};
+use tokio::sync::broadcast;
+use zenoh::Session;
+
+use crate::actor::EngineHandle;
+use crate::engine::{Event, Reply};
+use crate::intake::{self, Intake};
+use crate::store::{MeshMeta, Store};
+
+/// Shared state of both surfaces.
+pub(crate) struct Ctx {
+    pub(crate) session: Session,
+    pub(crate) keys: KeySpace,
+    pub(crate) engine: EngineHandle,
+    pub(crate) store: Store,
+    /// Long-poll length of a claim with no work (ms).
+    pub(crate) claim_wait_ms: u64,
+    pub(crate) origin: std::time::Instant,
+    /// Every job event, as published on zenoh (in-process subscribers: HTTP SSE).
+    pub(crate) events: broadcast::Sender<(JobId, JobEvent)>,
+}
+
+impl Ctx {
+    pub(crate) fn now(&self) -> u64 {
+        self.origin.elapsed().as_millis() as u64
+    }
+}
+
+pub(crate) fn refused(code: Refusal, message: impl Into<String>) -> Refused {
+    Refused { code, message: message.into(), retry_after_ms: None }
+}
+
+fn gone() -> Refused {
+    Refused {
+        code: Refusal::Internal,
+        message: "the coordinator is shutting down".into(),
+        retry_after_ms: Some(1000),
+    }
+}
+
+fn internal(e: impl std::fmt::Display) -> Refused {
+    refused(Refusal::Internal, e.to_string())
+}
+
+/// Runs blocking store or planner work off the executor.
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, Refused> + Send + 'static,
+) -> Result<T, Refused> {
+    tokio::task::spawn_blocking(f).await.map_err(|e| internal(format!("blocking task: {e}")))?
+}
+
+/// Validates a submission and queues it (or answers from the cache).
+pub(crate) async fn submit(ctx: &Arc<Ctx>, sub: Submission) -> SubmitReply {
+    let store = ctx.store.clone();
+    let outcome = tokio::task::spawn_blocking(move || intake::intake(&store, sub)).await;
+    queue(ctx, outcome).await
+}
+
+/// As [`submit`], from a zenoh payload (decoded on the blocking pool with the rest).
+pub(crate) async fn submit_bytes(ctx: &Arc<Ctx>, payload: Vec<u8>) -> SubmitReply {
+    let store = ctx.store.clone();
+    let outcome = tokio::task::spawn_blocking(move || intake::intake_bytes(&store, &payload)).await;
+    queue(ctx, outcome).await
+}
+
+async fn queue(ctx: &Arc<Ctx>, outcome: Result<Intake, tokio::task::JoinError>) -> SubmitReply {
+    match outcome {
+        Ok(Intake::Answer(a)) => a,
+        Ok(Intake::Queue(record)) => {
+            tracing::info!(job = %record.id, "job accepted");
+            match ctx.engine.call(move |token| Event::Submit { token, record }).await {
+                Ok(Reply::Submit(r)) => r,
+                _ => SubmitReply::Refused(gone()),
+            }
+        }
+        Err(e) => SubmitReply::Refused(internal(format!("intake failed: {e}"))),
+    }
+}
+
+fn status_of(r: Result<Reply, crate::actor::Gone>) -> Result<JobStatus, Refused> {
+    match r {
+        Ok(Reply::Status(StatusReply::Status(s))) => Ok(s),
+        Ok(Reply::Status(StatusReply::Refused(r))) => Err(r),
+        _ => Err(gone()),
+    }
+}
+
+/// A job's status.
+pub(crate) async fn status(ctx: &Ctx, job: JobId) -> Result<JobStatus, Refused> {
+    status_of(ctx.engine.call(move |token| Event::Status { token, job }).await)
+}
+
+/// Cancels a job; its status afterwards.
+pub(crate) async fn cancel(ctx: &Ctx, job: JobId) -> Result<JobStatus, Refused> {
+    status_of(ctx.engine.call(move |token| Event::Cancel { token, job }).await)
+}
+
+/// Recent jobs.
+pub(crate) async fn list(ctx: &Ctx) -> Result<JobList, Refused> {
+    match ctx.engine.call(|token| Event::List { token }).await {
+        Ok(Reply::List(l)) => Ok(l),
+        _ => Err(gone()),
+    }
+}
+
+/// Known workers.
+pub(crate) async fn workers(ctx: &Ctx) -> Result<WorkerList, Refused> {
+    match ctx.engine.call(|token| Event::Workers { token }).await {
+        Ok(Reply::Workers(w)) => Ok(w),
+        _ => Err(gone()),
+    }
+}
+
+/// The encoded `MeshBlob` of a stored mesh (what workers fetch).
+pub(crate) async fn mesh_blob(ctx: &Ctx, hash: MeshHash) -> Result<Vec<u8>, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || match store.get_mesh(&hash) {
+        Ok(Some(b)) => Ok(b),
+        Ok(None) => Err(refused(Refusal::UnknownMesh, format!("no mesh {hash} is stored"))),
+        Err(e) => Err(internal(e)),
+    })
+    .await
+}
+
+/// A stored mesh as OBJ text.
+pub(crate) async fn mesh_obj(ctx: &Ctx, hash: MeshHash) -> Result<String, Refused> {
+    let bytes = mesh_blob(ctx, hash).await?;
+    blocking(move || {
+        let blob: MeshBlob = decode(&bytes).map_err(internal)?;
+        let mesh = planner::mesh::Mesh {
+            vertices: blob
+                .vertices
+                .iter()
+                .map(|v| planner::math::Point3::new(v[0], v[1], v[2]))
+                .collect(),
+            faces: blob.faces,
+        };
+        Ok(mesh.to_obj())
+    })
+    .await
+}
+
+/// Parses, validates and stores an uploaded mesh file (durable before it returns).
+pub(crate) async fn upload_mesh(
+    ctx: &Ctx,
+    bytes: Vec<u8>,
+    opts: LoadOptions,
+) -> Result<MeshSummary, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || {
+        let (loaded, hash) = intake::load_with(&bytes, &opts)?;
+        let summary = intake::store_mesh(&store, &loaded, hash).map_err(internal)?;
+        store.flush().map_err(internal)?;
+        Ok(summary)
+    })
+    .await
+}
+
+/// Every stored mesh with its listing facts.
+pub(crate) async fn list_meshes(ctx: &Ctx) -> Result<Vec<(MeshHash, MeshMeta)>, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || {
+        let mut out = Vec::new();
+        for (hash, meta) in store.list_meshes().map_err(internal)? {
+            let meta = match meta {
+                Some(m) => m,
+                // Stored before listing facts existed: decode the blob once.
+                None => {
+                    let Some(bytes) = store.get_mesh(&hash).map_err(internal)? else { continue };
+                    let Ok(blob) = decode::<MeshBlob>(&bytes) else { continue };
+                    let mut lo = [f64::INFINITY; 3];
+                    let mut hi = [f64::NEG_INFINITY; 3];
+                    for v in &blob.vertices {
+                        for k in 0..3 {
+                            lo[k] = lo[k].min(v[k]);
+                            hi[k] = hi[k].max(v[k]);
+                        }
+                    }
+                    MeshMeta {
+                        vertices: blob.vertices.len(),
+                        faces: blob.faces.len(),
+                        closed: blob.report.closed,
+                        bounds: if blob.vertices.is_empty() { [[0.0; 3]; 2] } else { [lo, hi] },
+                        created_ms: 0,
+                    }
+                }
+            };
+            out.push((hash, meta));
+        }
+        Ok(out)
+    })
+    .await
+}
+
+/// The stored (encoded `GraspsReply::Set`) grasp set of (mesh, params), if any.
+pub(crate) async fn grasp_set_bytes(
+    ctx: &Ctx,
+    mesh: MeshHash,
+    params: ParamsHash,
+) -> Result<Option<Vec<u8>>, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || store.get_grasp_set(&mesh, &params).map_err(internal)).await
+}
+
+/// The grasp set of (mesh, params), decoded.
+pub(crate) async fn grasp_set(
+    ctx: &Ctx,
+    mesh: MeshHash,
+    params: ParamsHash,
+) -> Result<Box<GraspSet>, Refused> {
+    let missing = || {
+        refused(Refusal::UnknownMesh, format!("no grasp set for mesh {mesh} with params {params}"))
+    };
+    let Some(bytes) = grasp_set_bytes(ctx, mesh, params.clone()).await? else {
+        return Err(missing());
+    };
+    blocking(move || match decode::<GraspsReply>(&bytes).map_err(internal)? {
+        GraspsReply::Set(s) => Ok(s),
+        _ => Err(internal("a stored grasp set does not decode as one")),
+    })
+    .await
+}
+
+/// The grasp sets cached for a mesh.
+pub(crate) async fn grasp_sets(ctx: &Ctx, mesh: MeshHash) -> Result<Vec<GraspSetEntry>, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || store.list_grasp_sets(&mesh).map_err(internal)).await
+}
+
+/// Whether a mesh is stored (a cheap key lookup).
+pub(crate) async fn has_mesh(ctx: &Ctx, mesh: MeshHash) -> Result<bool, Refused> {
+    let store = ctx.store.clone();
+    blocking(move || store.has_mesh(&mesh).map_err(internal)).await
+}
