@@ -104,14 +104,10 @@ fn collect(root: &Path, dir: &Path, out: &mut Vec<(String, PathBuf)>) {
         let p = e.path();
         if p.is_dir() {
             collect(root, &p, out);
-        } else if p.is_file() {
-            if let Ok(rel) = p.strip_prefix(root) {
-                let url: Vec<String> = rel
-                    .components()
-                    .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                    .collect();
-                out.push((format!("/{}", url.join("/")), p.clone()));
-            }
+        } else if let (true, Ok(rel)) = (p.is_file(), p.strip_prefix(root)) {
+            let url: Vec<String> =
+                rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+            out.push((format!("/{}", url.join("/")), p.clone()));
         }
     }
 }

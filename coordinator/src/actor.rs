@@ -22,6 +22,7 @@ pub(crate) struct Call {
 }
 
 /// Inputs of the engine thread.
+#[allow(clippy::large_enum_variant)] // short-lived channel messages; boxing buys nothing
 pub(crate) enum Input {
     /// A request that expects a reply.
     Call(Call),
@@ -159,10 +160,10 @@ fn execute(
             failed = Some(e);
         }
     }
-    if dirty && failed.is_none() {
-        if let Err(e) = store.flush() {
-            failed = Some(e);
-        }
+    if dirty && failed.is_none()
+        && let Err(e) = store.flush()
+    {
+        failed = Some(e);
     }
     if let Some(e) = failed {
         // Nothing of this batch is acknowledged: the callers see no reply and retry.

@@ -23,7 +23,7 @@ fn refused(code: Refusal, message: impl Into<String>) -> Refused {
 /// A validated submission, ready for the engine, or an immediate answer.
 pub(crate) enum Intake {
     /// Queue this job.
-    Queue(JobRecord),
+    Queue(Box<JobRecord>),
     /// Answer now (cache hit or refusal).
     Answer(SubmitReply),
 }
@@ -122,13 +122,13 @@ pub(crate) fn intake_bytes(store: &Store, payload: &[u8]) -> Intake {
 pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
     let req = match sub {
         Submission::Noop { tasks } => {
-            return Intake::Queue(JobRecord {
+            return Intake::Queue(Box::new(JobRecord {
                 id: new_job_id(),
                 kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
                 state: JobState::Queued,
                 error: None,
                 created_ms: now_ms(),
-            });
+            }));
         }
         Submission::Plan(r) => r,
     };
@@ -198,13 +198,13 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
             summary(&mesh, *hash, &blob.report)
         }
     };
-    Intake::Queue(JobRecord {
+    Intake::Queue(Box::new(JobRecord {
         id: new_job_id(),
         kind: JobKind::Plan { mesh: summary, params: req.params, params_hash },
         state: JobState::Queued,
         error: None,
         created_ms: now_ms(),
-    })
+    }))
 }
 
 /// The cached grasp set for (mesh, params), as a submit reply.

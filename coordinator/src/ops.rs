@@ -81,7 +81,7 @@ async fn queue(ctx: &Arc<Ctx>, outcome: Result<Intake, tokio::task::JoinError>) 
         Ok(Intake::Answer(a)) => a,
         Ok(Intake::Queue(record)) => {
             tracing::info!(job = %record.id, "job accepted");
-            match ctx.engine.call(move |token| Event::Submit { token, record }).await {
+            match ctx.engine.call(move |token| Event::Submit { token, record: *record }).await {
                 Ok(Reply::Submit(r)) => r,
                 _ => SubmitReply::Refused(gone()),
             }

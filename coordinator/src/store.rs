@@ -118,7 +118,7 @@ impl Store {
                 };
                 tracing::error!(db = %dir.display(), %why, aside = %aside.display(), "database unreadable: quarantined, starting empty");
                 std::fs::rename(dir, &aside)?;
-                let db = open_db(dir).map_err(|e| std::io::Error::other(e))?;
+                let db = open_db(dir).map_err(std::io::Error::other)?;
                 (db, OpenOutcome::Quarantined(aside))
             }
         };

@@ -229,11 +229,11 @@ impl Engine {
                 break;
             }
             let Some(task) = self.delayed.remove(&(t, s)) else { break };
-            if let Some(entry) = self.task_mut(&task) {
-                if matches!(entry.state, TaskState::Delayed { until } if until <= now) {
-                    entry.state = TaskState::Ready;
-                    self.ready.push_back(task);
-                }
+            if let Some(entry) = self.task_mut(&task)
+                && matches!(entry.state, TaskState::Delayed { until } if until <= now)
+            {
+                entry.state = TaskState::Ready;
+                self.ready.push_back(task);
             }
         }
         while let Some((&(t, s), _)) = self.deadlines.iter().next() {
@@ -406,11 +406,12 @@ impl Engine {
         let mut shortened = Vec::new();
         for j in self.jobs.values_mut() {
             for (k, t) in j.tasks.iter_mut() {
-                if let TaskState::Leased { worker: w, attempt, deadline } = &mut t.state {
-                    if w == worker && *deadline > grace {
-                        *deadline = grace;
-                        shortened.push((TaskId { job: j.record.id.clone(), stage: k.0, chunk: k.1 }, *attempt));
-                    }
+                if let TaskState::Leased { worker: w, attempt, deadline } = &mut t.state
+                    && w == worker
+                    && *deadline > grace
+                {
+                    *deadline = grace;
+                    shortened.push((TaskId { job: j.record.id.clone(), stage: k.0, chunk: k.1 }, *attempt));
                 }
             }
         }
@@ -575,7 +576,7 @@ impl Engine {
             }
             return;
         }
-        results.sort_by(|a, b| key(&a.0).cmp(&key(&b.0)));
+        results.sort_by_key(|a| key(&a.0));
         let before = self.out.len();
         for (task, output) in results {
             let exists = self.task(&task).is_some_and(|t| t.state != TaskState::Done);

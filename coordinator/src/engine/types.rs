@@ -51,6 +51,7 @@ impl Default for EngineConfig {
 }
 
 /// What a job computes.
+#[allow(clippy::large_enum_variant)] // nearly every job is `Plan`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum JobKind {
     /// A planning request.

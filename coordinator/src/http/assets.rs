@@ -67,10 +67,11 @@ pub(crate) async fn index(headers: HeaderMap) -> Response {
 /// Every other path: an embedded file, or a JSON 404.
 pub(crate) async fn file(method: Method, uri: Uri, headers: HeaderMap) -> Response {
     let path = uri.path();
-    if (method == Method::GET || method == Method::HEAD) && !path.starts_with("/api/") {
-        if let Some(r) = serve(path, &headers) {
-            return r;
-        }
+    if (method == Method::GET || method == Method::HEAD)
+        && !path.starts_with("/api/")
+        && let Some(r) = serve(path, &headers)
+    {
+        return r;
     }
     ApiError::NotFound(format!("no route {method} {path}")).into_response()
 }
