@@ -234,6 +234,32 @@ async fn slow_loris_is_cut_off_at_the_header_timeout() {
     svc.stop().await;
 }
 
+/// An upload whose body stalls gets 408 at the idle timeout and the connection closes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stalled_upload_body_times_out_with_408() {
+    let svc = start(Opts::default()).await;
+    let cfg = HttpConfig { header_timeout: Duration::from_secs(1), ..HttpConfig::default() };
+    let server = serve(&svc, cfg).await;
+    let mut s = TcpStream::connect(server.addr).await.unwrap();
+    s.write_all(
+        b"POST /api/v1/meshes HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n\r\nv 0 0 0\n",
+    )
+    .await
+    .unwrap();
+    let t = Instant::now();
+    let mut buf = Vec::new();
+    let r = tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut buf)).await;
+    assert!(r.is_ok(), "a stalled body held the connection for 5 s");
+    let took = t.elapsed();
+    assert!(took >= Duration::from_millis(800) && took < Duration::from_secs(3), "{took:?}");
+    let text = String::from_utf8_lossy(&buf);
+    assert!(text.starts_with("HTTP/1.1 408"), "{text}");
+    assert!(text.contains("\"timeout\""), "{text}");
+    let _ = server.stop.send(());
+    tokio::time::timeout(Duration::from_secs(10), server.task).await.unwrap().unwrap().unwrap();
+    svc.stop().await;
+}
+
 /// With a cap of 2, a third client is not served until one of the two disconnects.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn connection_cap_holds_extra_clients_until_a_slot_frees() {
