@@ -32,18 +32,11 @@ fn main() {
     let workspace = manifest.parent().map(Path::to_path_buf).unwrap_or_else(|| manifest.clone());
     let web = workspace.join("web");
     println!("cargo:rerun-if-changed=build.rs");
-    if web.is_dir() {
-        println!("cargo:rerun-if-changed={}", web.join("static").display());
-        println!("cargo:rerun-if-changed={}", web.join("package-lock.json").display());
-        println!(
-            "cargo:rerun-if-changed={}",
-            web.join("node_modules/three/package.json").display()
-        );
-    } else {
+    let out_dir = PathBuf::from(std::env::var("OUT_DIR").unwrap_or_else(|_| ".".into()));
+    if !web.is_dir() {
         // No web/ yet: rerun when anything in the workspace changes (it may appear in a merge).
         println!("cargo:rerun-if-changed={}", workspace.display());
     }
-
     let mut assets: Vec<(String, PathBuf)> = Vec::new();
     let static_dir = web.join("static");
     if static_dir.is_dir() {
@@ -51,9 +44,22 @@ fn main() {
     }
     let has_index = assets.iter().any(|(url, _)| url == "/index.html");
     if has_index && !web.join(THREE).is_file() {
-        try_npm(&web);
+        try_npm(&web, &out_dir);
     }
     let three_ok = web.join(THREE).is_file() && web.join(ORBIT).is_file();
+    if web.is_dir() {
+        println!("cargo:rerun-if-changed={}", static_dir.display());
+        println!("cargo:rerun-if-changed={}", web.join("package-lock.json").display());
+        if three_ok {
+            println!(
+                "cargo:rerun-if-changed={}",
+                web.join("node_modules/three/package.json").display()
+            );
+        } else {
+            // Watch web/ itself (small without three.js), so `npm ci` by hand is picked up.
+            println!("cargo:rerun-if-changed={}", web.display());
+        }
+    }
     let viewer = has_index && three_ok;
     if viewer {
         assets.push(("/assets/three.module.js".into(), web.join(THREE)));
@@ -112,19 +118,36 @@ fn collect(root: &Path, dir: &Path, out: &mut Vec<(String, PathBuf)>) {
     }
 }
 
-/// `npm ci --prefix web`, when npm and the lock file exist.
-fn try_npm(web: &Path) {
-    if !web.join("package-lock.json").is_file() {
+/// `npm ci --prefix web`, when npm and the lock file exist; tried once per lock file (a
+/// marker in `OUT_DIR` remembers a failure, so an offline machine does not retry each build).
+fn try_npm(web: &Path, out_dir: &Path) {
+    let Ok(lock) = std::fs::read(web.join("package-lock.json")) else {
         println!(
             "cargo:warning=web/node_modules/three is missing and there is no web/package-lock.json"
         );
         return;
+    };
+    let marker = out_dir.join("npm-ci-failed");
+    let tag = format!("{:016x}", fnv(&lock));
+    if std::fs::read_to_string(&marker).is_ok_and(|t| t == tag) {
+        println!(
+            "cargo:warning=`npm ci` failed before for this lock file; run `npm ci --prefix web` by hand"
+        );
+        return;
     }
-    match Command::new("npm").arg("ci").arg("--prefix").arg(web).status() {
-        Ok(s) if s.success() => {}
-        Ok(s) => println!("cargo:warning=`npm ci --prefix {}` failed ({s})", web.display()),
-        Err(e) => println!("cargo:warning=npm is not available ({e}): cannot fetch three.js"),
-    }
+    let status = Command::new("npm")
+        .arg("ci")
+        .arg("--prefix")
+        .arg(web)
+        .stdout(std::process::Stdio::from(std::io::stderr()))
+        .status();
+    let failed = match status {
+        Ok(s) if s.success() => return,
+        Ok(s) => format!("`npm ci --prefix {}` failed ({s})", web.display()),
+        Err(e) => format!("npm is not available ({e}): cannot fetch three.js"),
+    };
+    println!("cargo:warning={failed}");
+    let _ = std::fs::write(&marker, tag);
 }
 
 /// FNV-1a 64: a content hash for ETags (no dependency needed at build time).
