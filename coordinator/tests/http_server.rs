@@ -175,11 +175,32 @@ async fn job_over_tcp_with_events_matches_the_local_plan() {
     }
     assert!(served_timings.contains("\"total\""), "{served_timings}");
 
-    // Cached reads on one keep-alive connection (figures printed, not asserted).
+    // Cached reads on one keep-alive connection (figures printed, not asserted), also of a
+    // 100-grasp set (the default target count).
+    let big_req = format!(r#"{{"mesh_hash": "{hash}", "params": {{"seed": 3, "samples": 2}}}}"#);
+    let (status, body) = send(&mut c, "POST", "/api/v1/jobs", big_req.clone()).await;
+    assert_eq!(status, 202);
+    let big = json(&body);
+    let big_job = big["job_id"].as_str().unwrap().to_string();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    loop {
+        let (_, s) = send(&mut c, "GET", &format!("/api/v1/jobs/{big_job}"), "").await;
+        match json(&s)["state"].as_str() {
+            Some("done") => break,
+            Some("queued" | "running") => {}
+            other => panic!("the 100-grasp job ended {other:?}"),
+        }
+        assert!(Instant::now() < deadline, "the 100-grasp job did not finish");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     let path = format!("/api/v1/meshes/{hash}/grasp-sets/{}", local.params_hash);
+    let big_path =
+        format!("/api/v1/meshes/{hash}/grasp-sets/{}", big["params_hash"].as_str().unwrap());
     for (name, method, path, body) in [
-        ("GET grasp-set", "GET", path.as_str(), String::new()),
-        ("POST jobs (cached)", "POST", "/api/v1/jobs", req.clone()),
+        ("GET grasp-set (4 grasps)", "GET", path.as_str(), String::new()),
+        ("GET grasp-set (100 grasps)", "GET", big_path.as_str(), String::new()),
+        ("POST jobs (cached, 4 grasps)", "POST", "/api/v1/jobs", req.clone()),
+        ("POST jobs (cached, 100 grasps)", "POST", "/api/v1/jobs", big_req.clone()),
         ("GET job status", "GET", &format!("/api/v1/jobs/{job}") as &str, String::new()),
     ] {
         let mut times = Vec::new();
