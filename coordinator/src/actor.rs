@@ -22,6 +22,7 @@ pub(crate) struct Call {
 }
 
 /// Inputs of the engine thread.
+#[allow(clippy::large_enum_variant)] // short-lived channel messages; boxing buys nothing
 pub(crate) enum Input {
     /// A request that expects a reply.
     Call(Call),

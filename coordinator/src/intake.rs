@@ -14,7 +14,7 @@ use protocol::msg::{
 use protocol::{JobId, ParamsHash, decode, encode};
 
 use crate::engine::{JobKind, JobRecord};
-use crate::store::Store;
+use crate::store::{MeshMeta, Store};
 
 fn refused(code: Refusal, message: impl Into<String>) -> Refused {
     Refused { code, message: message.into(), retry_after_ms: None }
@@ -23,7 +23,7 @@ fn refused(code: Refusal, message: impl Into<String>) -> Refused {
 /// A validated submission, ready for the engine, or an immediate answer.
 pub(crate) enum Intake {
     /// Queue this job.
-    Queue(JobRecord),
+    Queue(Box<JobRecord>),
     /// Answer now (cache hit or refusal).
     Answer(SubmitReply),
 }
@@ -78,31 +78,57 @@ pub(crate) fn load_mesh(
         units: params.units,
         ..LoadOptions::default()
     };
-    let loaded = load(data, &opts).map_err(|e| refused(Refusal::InvalidMesh, e.to_string()))?;
+    load_with(data, &opts)
+}
+
+/// Parses and validates uploaded bytes with explicit options (blocking).
+pub(crate) fn load_with(
+    data: &[u8],
+    opts: &LoadOptions,
+) -> Result<(LoadedMesh, MeshHash), Refused> {
+    let loaded = load(data, opts).map_err(|e| refused(Refusal::InvalidMesh, e.to_string()))?;
     let hash = loaded.mesh.hash();
     Ok((loaded, hash))
 }
 
-/// Handles a decoded submission (blocking: parses meshes and reads the store).
-pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
-    let sub: Submission = match decode(payload) {
-        Ok(s) => s,
-        Err(e) => {
-            return Intake::Answer(SubmitReply::Refused(refused(
-                Refusal::BadRequest,
-                e.to_string(),
-            )));
-        }
+/// Stores a loaded mesh (its blob and its listing facts) and returns its summary.
+pub(crate) fn store_mesh(
+    store: &Store,
+    loaded: &LoadedMesh,
+    hash: MeshHash,
+) -> Result<MeshSummary, crate::store::StoreError> {
+    let s = summary(&loaded.mesh, hash, &loaded.report);
+    store.put_mesh(&hash, &encode(&blob_of(loaded, hash)))?;
+    let meta = MeshMeta {
+        vertices: s.vertices,
+        faces: s.faces,
+        closed: s.closed,
+        bounds: s.bounds,
+        created_ms: now_ms(),
     };
+    store.put_mesh_meta(&hash, &meta)?;
+    Ok(s)
+}
+
+/// Decodes a zenoh submission payload and handles it (blocking: see [`intake`]).
+pub(crate) fn intake_bytes(store: &Store, payload: &[u8]) -> Intake {
+    match decode::<Submission>(payload) {
+        Ok(sub) => intake(store, sub),
+        Err(e) => Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
+    }
+}
+
+/// Handles a decoded submission (blocking: parses meshes and reads the store).
+pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
     let req = match sub {
         Submission::Noop { tasks } => {
-            return Intake::Queue(JobRecord {
+            return Intake::Queue(Box::new(JobRecord {
                 id: new_job_id(),
                 kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
                 state: JobState::Queued,
                 error: None,
                 created_ms: now_ms(),
-            });
+            }));
         }
         Submission::Plan(r) => r,
     };
@@ -127,13 +153,15 @@ pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
             if let Some(hit) = cached(store, &hash, &params_hash) {
                 return Intake::Answer(hit);
             }
-            if let Err(e) = store.put_mesh(&hash, &encode(&blob_of(&loaded, hash))) {
-                return Intake::Answer(SubmitReply::Refused(refused(
-                    Refusal::Internal,
-                    e.to_string(),
-                )));
+            match store_mesh(store, &loaded, hash) {
+                Ok(s) => s,
+                Err(e) => {
+                    return Intake::Answer(SubmitReply::Refused(refused(
+                        Refusal::Internal,
+                        e.to_string(),
+                    )));
+                }
             }
-            summary(&loaded.mesh, hash, &loaded.report)
         }
         MeshSource::Hash(hash) => {
             if let Some(hit) = cached(store, hash, &params_hash) {
@@ -170,13 +198,13 @@ pub(crate) fn intake(store: &Store, payload: &[u8]) -> Intake {
             summary(&mesh, *hash, &blob.report)
         }
     };
-    Intake::Queue(JobRecord {
+    Intake::Queue(Box::new(JobRecord {
         id: new_job_id(),
         kind: JobKind::Plan { mesh: summary, params: req.params, params_hash },
         state: JobState::Queued,
         error: None,
         created_ms: now_ms(),
-    })
+    }))
 }
 
 /// The cached grasp set for (mesh, params), as a submit reply.
