@@ -1,0 +1,688 @@
+// The grasp viewer: wires the API, the 3D view, the filter, the poses and the panels.
+// One state object `S`; every change goes through a `show*`/`apply*` function that redraws
+// what depends on it. `window.__dnaas.state()` is a read-only summary for browser tests.
+
+import * as api from './api.js';
+import { parseObj } from './obj.js';
+import { Viewer } from './scene.js';
+import { Histogram, BINS } from './histogram.js';
+import { colour, gradient } from './palette.js';
+import { EXAMPLES, exampleObj } from './shapes.js';
+
+const $ = (id) => document.getElementById(id);
+const STAGES = ['prepare', 'sample', 'collide', 'robust', 'merge'];
+const SLIDER_MAX = 1000;
+
+const S = {
+  meshHash: null,
+  meshInfo: null, // upload answer or the set's `mesh`
+  meshParsed: null,
+  set: null,
+  byId: new Map(),
+  rank: new Map(),
+  qlo: 0,
+  qhi: 1,
+  minQuality: -Infinity,
+  pose: null, // stable pose id or null (mesh frame)
+  selected: null,
+  palette: localStorage.getItem('dnaas.palette') || 'green-red',
+  job: null, // {id, state, stages: {name: {done, total}}, source, timer}
+  scope: [], // grasp ids in the current pose
+  visible: [], // ... that pass the filter
+  gripperShown: false,
+  message: { kind: '', text: '' },
+};
+
+const viewer = new Viewer($('canvas'), { onPick: (id) => selectGrasp(id) });
+const histogram = new Histogram($('histogram'), {
+  onPick: (value, bin) => setSlider(Math.round((bin / BINS) * SLIDER_MAX)),
+});
+const gripperCache = new Map();
+
+// ---------------------------------------------------------------------------------------
+// Messages
+
+function say(text, kind = 'info') {
+  S.message = { kind, text };
+  const el = $('message');
+  el.textContent = text;
+  el.className = kind;
+}
+
+function fail(prefix, err) {
+  const text = err instanceof api.ApiError ? err.message : String(err?.message ?? err);
+  say(`${prefix}: ${text}`, 'error');
+  return text;
+}
+
+// ---------------------------------------------------------------------------------------
+// Mesh intake
+
+async function uploadBlob(blob, label) {
+  $('upload-error').hidden = true;
+  say(`Uploading ${label}…`);
+  let info;
+  try {
+    info = await api.uploadMesh(blob);
+  } catch (err) {
+    const text = fail(`Upload of ${label} refused`, err);
+    const box = $('upload-error');
+    box.textContent = text;
+    box.dataset.code = err.code ?? '';
+    box.hidden = false;
+    return;
+  }
+  await openMesh(info.mesh_hash, info);
+  refreshCached();
+  await plan();
+}
+
+async function openMesh(hash, info = null) {
+  const text = await api.meshObj(hash);
+  const parsed = parseObj(text);
+  clearSet();
+  S.meshHash = hash;
+  S.meshInfo = info ?? { mesh_hash: hash };
+  S.meshParsed = parsed;
+  viewer.setMesh(parsed);
+  $('empty').hidden = true;
+  $('plan').disabled = false;
+  const dl = $('download-mesh');
+  dl.href = api.meshUrl(hash);
+  dl.download = `mesh-${hash.slice(0, 12)}.obj`;
+  dl.classList.remove('disabled');
+  showHealth();
+  updateUrl();
+  say(`Mesh ${hash.slice(0, 12)}: ${parsed.vertexCount} vertices, ${parsed.faceCount} faces.`);
+}
+
+function showHealth() {
+  const p = S.meshParsed;
+  const info = S.meshInfo ?? {};
+  const setMesh = S.set?.mesh;
+  const bounds = setMesh?.bounds ?? [p.bounds.min, p.bounds.max];
+  const size = [0, 1, 2].map((k) => (bounds[1][k] - bounds[0][k]) * 1000);
+  const longest = Math.max(...size);
+  const closed = setMesh?.closed ?? info.closed;
+  const warnings = [...(setMesh?.warnings ?? info.warnings ?? [])];
+  if (longest > 2000) warnings.push(`bounding box is ${(longest / 1000).toFixed(2)} m long: is the file in mm? set the units`);
+  if (longest < 5) warnings.push(`bounding box is only ${longest.toFixed(3)} mm long: is the file in m while units say mm?`);
+  const rows = [
+    ['hash', `<code title="${S.meshHash}">${S.meshHash.slice(0, 16)}…</code>`],
+    ['closed', closed === undefined ? '?' : closed ? '<span class="ok">yes (watertight)</span>' : '<span class="bad">no (open or non-manifold)</span>'],
+    ['vertices', String(setMesh?.vertices ?? info.vertices ?? p.vertexCount)],
+    ['faces', String(setMesh?.faces ?? info.faces ?? p.faceCount)],
+    ['bbox', `${size.map((s) => s.toFixed(1)).join(' × ')} mm`],
+  ];
+  if (setMesh?.volume) rows.push(['volume', `${(setMesh.volume * 1e6).toFixed(2)} cm³`]);
+  if (setMesh?.center_of_mass) rows.push(['COM', `${mm(setMesh.center_of_mass)} mm (${setMesh.com_source ?? ''})`]);
+  rows.push(['warnings', warnings.length ? warnings.map((w) => `<div class="warn">${escapeHtml(w)}</div>`).join('') : '<span class="ok">none</span>']);
+  $('health').innerHTML = rows.map(([k, v]) => `<dt>${k}</dt><dd>${v}</dd>`).join('');
+  S.health = { closed, vertices: Number(rows[2][1]), faces: Number(rows[3][1]), bboxMm: size, warnings };
+}
+
+// ---------------------------------------------------------------------------------------
+// Planning and job progress
+
+function paramsFromForm() {
+  const num = (id) => Number($(id).value);
+  return {
+    profile: $('profile').value,
+    seed: Math.trunc(num('seed')),
+    units: $('units').value,
+    gripper: {
+      width: num('g-width') / 1000,
+      finger_length: num('g-finger-length') / 1000,
+      fingertip_thickness: num('g-fingertip-thickness') / 1000,
+      fingertip_width: num('g-fingertip-width') / 1000,
+    },
+    friction: num('friction'),
+    metric: $('metric').value,
+    grasps: Math.trunc(num('grasps')),
+    samples: Math.trunc(num('samples')),
+  };
+}
+
+function paramsToForm(p) {
+  if (!p) return;
+  const set = (id, v) => { if (v !== undefined && v !== null) $(id).value = v; };
+  const g = p.gripper ?? {};
+  set('g-width', round(g.width * 1000));
+  set('g-finger-length', round(g.finger_length * 1000));
+  set('g-fingertip-thickness', round(g.fingertip_thickness * 1000));
+  set('g-fingertip-width', round(g.fingertip_width * 1000));
+  set('friction', p.friction);
+  set('metric', p.metric);
+  set('profile', p.profile);
+  set('units', p.units);
+  set('grasps', p.grasps);
+  set('samples', p.samples);
+  set('seed', p.seed);
+}
+
+async function plan() {
+  if (!S.meshHash) return;
+  stopJob();
+  const params = paramsFromForm();
+  say('Submitting…');
+  let answer;
+  try {
+    answer = await api.submitJob(S.meshHash, params);
+  } catch (err) {
+    fail('Planning refused', err);
+    return;
+  }
+  if (answer.set) {
+    say('Cached grasp set.');
+    showSet(answer.set);
+    return;
+  }
+  watchJob(answer.job_id);
+}
+
+function watchJob(id) {
+  S.job = { id, state: 'queued', stages: {}, source: null, timer: null, started: performance.now() };
+  $('progress').hidden = false;
+  $('cancel').hidden = false;
+  drawProgress();
+  say(`Job ${id} queued.`);
+  if (typeof EventSource === 'function') {
+    const es = new EventSource(api.eventsUrl(id));
+    S.job.source = es;
+    const onEvent = (e) => {
+      let data = {};
+      try { data = JSON.parse(e.data); } catch { /* keep-alive or plain text */ }
+      jobUpdate(data, e.type);
+    };
+    for (const t of ['message', 'progress', 'stage', 'state', 'done', 'failed', 'cancelled']) {
+      es.addEventListener(t, onEvent);
+    }
+    es.onerror = () => {
+      // Closed or never opened: if the job is still live, fall back to polling.
+      es.close();
+      if (S.job && S.job.id === id && S.job.source === es) {
+        S.job.source = null;
+        if (!isTerminal(S.job.state)) poll(id);
+      }
+    };
+  } else {
+    poll(id);
+  }
+}
+
+function poll(id) {
+  const tick = async () => {
+    if (!S.job || S.job.id !== id) return;
+    try {
+      jobUpdate(await api.jobStatus(id), 'status');
+    } catch (err) {
+      fail('Job status', err);
+      return;
+    }
+    if (S.job && S.job.id === id && !isTerminal(S.job.state)) S.job.timer = setTimeout(tick, 300);
+  };
+  tick();
+}
+
+const isTerminal = (s) => s === 'done' || s === 'failed' || s === 'cancelled';
+
+/** Folds one status or event into the job; tolerant of the several shapes a server may use. */
+function jobUpdate(data, type) {
+  const job = S.job;
+  if (!job || isTerminal(job.state)) return;
+  if (data.progress !== undefined) mergeProgress(job, data.progress);
+  if (data.stages !== undefined) mergeProgress(job, data.stages);
+  if (data.stage !== undefined) mergeProgress(job, [data]);
+  let state = data.state ?? data.status;
+  if (type === 'done' || type === 'failed' || type === 'cancelled') state = type;
+  if (data.kind && isTerminal(data.kind)) state = data.kind;
+  if (data.type && isTerminal(data.type)) state = data.type;
+  if (typeof state === 'string') job.state = state.toLowerCase();
+  else if (job.state === 'queued' && Object.keys(job.stages).length) job.state = 'running';
+  drawProgress();
+  if (job.state === 'done') finishJob(job);
+  else if (job.state === 'failed' || job.state === 'cancelled') {
+    const err = data.error;
+    const text = typeof err === 'string' ? err : err?.message ?? data.message ?? job.state;
+    endJob();
+    say(`Job ${job.state}: ${text}`, 'error');
+  }
+}
+
+function mergeProgress(job, p) {
+  const put = (stage, done, total) => {
+    if (!stage) return;
+    job.stages[String(stage).toLowerCase()] = { done: Number(done) || 0, total: Number(total) || 0 };
+  };
+  const one = (stage, v) => {
+    if (v === null || v === undefined) return;
+    if (typeof v === 'number') put(stage, v <= 1 ? v * 100 : v, v <= 1 ? 100 : v);
+    else if (Array.isArray(v)) put(stage, v[0], v[1]);
+    else if (typeof v === 'object') {
+      put(stage ?? v.stage ?? v.name, v.done ?? v.completed ?? v.finished ?? 0, v.total ?? v.tasks ?? v.of ?? 0);
+    }
+  };
+  if (Array.isArray(p)) for (const v of p) one(v.stage ?? v.name, v);
+  else if (p && typeof p === 'object') {
+    if (p.stage !== undefined) one(p.stage, p);
+    else for (const [k, v] of Object.entries(p)) one(k, v);
+  }
+}
+
+function drawProgress() {
+  const job = S.job;
+  if (!job) return;
+  const secs = ((performance.now() - job.started) / 1000).toFixed(1);
+  $('job-line').textContent = `job ${job.id} · ${job.state} · ${secs} s`;
+  const names = [...STAGES, ...Object.keys(job.stages).filter((s) => !STAGES.includes(s))];
+  $('stages').innerHTML = names
+    .filter((n) => job.stages[n] || STAGES.includes(n))
+    .map((n) => {
+      const st = job.stages[n];
+      const f = st && st.total > 0 ? Math.min(1, st.done / st.total) : job.state === 'done' ? 1 : 0;
+      const label = st && st.total > 0 ? `${st.done}/${st.total}` : job.state === 'done' ? 'done' : '';
+      return `<div class="stage" data-stage="${n}"><span>${n}</span><div class="bar"><div style="width:${(f * 100).toFixed(0)}%"></div></div><span class="n">${label}</span></div>`;
+    })
+    .join('');
+}
+
+async function finishJob(job) {
+  endJob();
+  try {
+    const set = await api.jobGrasps(job.id);
+    say(`Planned ${set.grasps.length} grasps in ${((performance.now() - job.started) / 1000).toFixed(1)} s.`);
+    showSet(set);
+  } catch (err) {
+    fail('Fetching the grasp set', err);
+  }
+}
+
+function endJob() {
+  if (!S.job) return;
+  S.job.source?.close();
+  S.job.source = null;
+  clearTimeout(S.job.timer);
+  $('cancel').hidden = true;
+  drawProgress();
+}
+
+function stopJob() {
+  if (S.job && !isTerminal(S.job.state)) {
+    S.job.state = 'abandoned';
+    endJob();
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// The grasp set
+
+function clearSet() {
+  S.set = null;
+  S.byId = new Map();
+  S.rank = new Map();
+  S.pose = null;
+  S.selected = null;
+  S.scope = [];
+  S.visible = [];
+  viewer.setGrasps([], []);
+  viewer.setSelected(null);
+  viewer.setGripper(null);
+  viewer.setPose(null);
+  S.gripperShown = false;
+  $('min-quality').disabled = true;
+  $('download-set').classList.add('disabled');
+  $('download-set').removeAttribute('href');
+  $('poses').innerHTML = '<li class="muted">no grasp set</li>';
+  $('grasp-list').innerHTML = '';
+  $('details').innerHTML = 'Click a grasp in the view or in the list.';
+  $('details').classList.add('muted');
+  histogram.set([], 0, 1, S.palette);
+}
+
+function showSet(set) {
+  if (set.mesh?.hash && set.mesh.hash !== S.meshHash) {
+    // A set for another mesh (permalink race): ignore, the caller opens the mesh first.
+    return;
+  }
+  const keepMesh = S.meshParsed;
+  clearSet();
+  S.meshParsed = keepMesh;
+  S.set = set;
+  set.grasps.forEach((g, i) => {
+    S.byId.set(g.id, g);
+    S.rank.set(g.id, i + 1);
+  });
+  const qs = set.grasps.map((g) => g.quality.mean);
+  S.qlo = qs.length ? Math.min(...qs) : 0;
+  S.qhi = qs.length ? Math.max(...qs) : 1;
+  paramsToForm(set.params);
+  const dl = $('download-set');
+  dl.href = api.graspSetUrl(S.meshHash, set.params_hash);
+  dl.download = `grasps-${S.meshHash.slice(0, 12)}-${set.params_hash.slice(0, 12)}.json`;
+  dl.classList.remove('disabled');
+  $('min-quality').disabled = false;
+  drawPoses();
+  showHealth();
+  setSlider(0);
+  viewer.fit();
+  updateUrl();
+}
+
+function normalised(q) {
+  return S.qhi > S.qlo ? (q - S.qlo) / (S.qhi - S.qlo) : 1;
+}
+
+function setSlider(v) {
+  $('min-quality').value = String(v);
+  applyFilter();
+}
+
+/** Recomputes scope (pose) and visible (filter) and redraws grasps, histogram, list. */
+function applyFilter() {
+  if (!S.set) return;
+  const v = Number($('min-quality').value);
+  S.minQuality = v <= 0 ? -Infinity : S.qlo + (v / SLIDER_MAX) * (S.qhi - S.qlo);
+  $('min-quality-value').textContent = Number.isFinite(S.minQuality) ? fmtQ(S.minQuality) : `≥ ${fmtQ(S.qlo)}`;
+  const pose = S.pose === null ? null : S.set.stable_poses.find((p) => p.id === S.pose);
+  S.scope = pose ? pose.crane_grasps.filter((id) => S.byId.has(id)) : S.set.grasps.map((g) => g.id);
+  S.scope.sort((a, b) => S.rank.get(a) - S.rank.get(b));
+  S.visible = S.scope.filter((id) => S.byId.get(id).quality.mean >= S.minQuality - 1e-15);
+  const segs = [];
+  const cols = [];
+  for (const id of S.visible) {
+    segs.push(segment(S.byId.get(id)));
+    cols.push(colour(S.palette, normalised(S.byId.get(id).quality.mean)));
+  }
+  viewer.setGrasps(segs, cols, S.visible);
+  histogram.set(S.scope.map((id) => S.byId.get(id).quality.mean), S.qlo, S.qhi, S.palette);
+  histogram.setThreshold(S.minQuality);
+  $('counts').textContent = `${S.visible.length} of ${S.scope.length} grasps shown` +
+    (pose ? ` (crane grasps of pose ${pose.id}; ${S.set.grasps.length} in the set)` : '');
+  if (S.selected !== null && !S.visible.includes(S.selected)) selectGrasp(null);
+  drawGraspList();
+  $('legend-bar').style.background = gradient(S.palette);
+}
+
+/** The drawn segment: contact to contact, extended by 30 % of the width at each end. */
+function segment(g) {
+  const [c0, c1] = g.contacts;
+  const d = [0, 1, 2].map((k) => c1[k] - c0[k]);
+  const len = Math.hypot(...d) || 1e-9;
+  const ext = Math.max(0.3 * len, 0.002);
+  const u = d.map((x) => x / len);
+  return [c0.map((x, k) => x - ext * u[k]), c1.map((x, k) => x + ext * u[k])];
+}
+
+function drawPoses() {
+  const poses = S.set.stable_poses ?? [];
+  const item = (id, label, extra) =>
+    `<li><button data-pose="${id}" class="${String(S.pose) === String(id) || (id === '' && S.pose === null) ? 'active' : ''}">${label}</button>${extra}</li>`;
+  $('poses').innerHTML = [
+    item('', 'mesh frame (all grasps)', `<span class="muted">${S.set.grasps.length}</span>`),
+    ...poses.map((p) => item(p.id, `pose ${p.id} · p = ${(p.probability * 100).toFixed(1)} %`,
+      `<span class="muted" title="crane grasps">${p.crane_grasps.length}</span>`)),
+  ].join('');
+  if (poses.length === 0) $('poses').insertAdjacentHTML('beforeend', '<li class="muted">no stable poses</li>');
+}
+
+function selectPose(id) {
+  S.pose = id === '' || id === null ? null : Number(id);
+  const pose = S.pose === null ? null : S.set.stable_poses.find((p) => p.id === S.pose);
+  viewer.setPose(pose ?? null);
+  drawPoses();
+  applyFilter();
+  if (S.selected !== null) selectGrasp(S.selected);
+  viewer.fit();
+}
+
+function drawGraspList() {
+  const rows = S.visible.slice(0, 100).map((id) => {
+    const g = S.byId.get(id);
+    return `<li data-grasp="${id}" class="${id === S.selected ? 'active' : ''}">` +
+      `<span class="swatch" style="background:${cssColour(g)}"></span>` +
+      `<span>#${S.rank.get(id)}</span><span class="muted">id ${id}</span><span class="q">${fmtQ(g.quality.mean)}</span></li>`;
+  });
+  if (S.visible.length > 100) rows.push(`<li class="muted">… ${S.visible.length - 100} more</li>`);
+  $('grasp-list').innerHTML = rows.join('');
+}
+
+function cssColour(g) {
+  const [r, gg, b] = colour(S.palette, normalised(g.quality.mean)).map((c) => Math.round(c * 255));
+  return `rgb(${r},${gg},${b})`;
+}
+
+/** The gripper pose of grasp `g`: its own, or the crane approach in the current pose. */
+function gripperPose(g) {
+  const pose = S.pose === null ? null : S.set.stable_poses.find((p) => p.id === S.pose);
+  const k = pose ? pose.crane_grasps.indexOf(g.id) : -1;
+  if (k < 0 || !pose.crane_approaches?.[k]) return g.pose;
+  const x = pose.crane_approaches[k];
+  const y = g.axis;
+  const z = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]];
+  const c = g.center;
+  return [[x[0], y[0], z[0], c[0]], [x[1], y[1], z[1], c[1]], [x[2], y[2], z[2], c[2]], [0, 0, 0, 1]];
+}
+
+async function selectGrasp(id) {
+  S.selected = id;
+  for (const li of $('grasp-list').querySelectorAll('li[data-grasp]')) {
+    li.classList.toggle('active', Number(li.dataset.grasp) === id);
+  }
+  const g = id === null ? null : S.byId.get(id);
+  if (!g) {
+    viewer.setSelected(null);
+    viewer.setGripper(null);
+    S.gripperShown = false;
+    $('details').innerHTML = 'Click a grasp in the view or in the list.';
+    $('details').classList.add('muted');
+    return;
+  }
+  viewer.setSelected(segment(g));
+  const q = g.quality;
+  $('details').classList.remove('muted');
+  $('details').innerHTML = `<dl class="facts">
+    <dt>grasp</dt><dd>id ${g.id} · rank ${S.rank.get(g.id)} of ${S.set.grasps.length}</dd>
+    <dt>quality</dt><dd><b>${fmtQ(q.mean)}</b> (${q.metric ?? S.set.params?.metric ?? ''})</dd>
+    <dt>ci95</dt><dd>[${fmtQ(q.ci95?.[0])}, ${fmtQ(q.ci95?.[1])}]</dd>
+    <dt>std</dt><dd>${fmtQ(q.std)}</dd>
+    <dt>samples</dt><dd>${q.samples}${q.early_stop ? ' (stopped early)' : ''}</dd>
+    <dt>width</dt><dd>${(g.width * 1000).toFixed(2)} mm</dd>
+    <dt>contact 0</dt><dd>${mm(g.contacts[0])} mm</dd>
+    <dt>contact 1</dt><dd>${mm(g.contacts[1])} mm</dd>
+    <dt>normal 0</dt><dd>${vec(g.normals[0])}</dd>
+    <dt>normal 1</dt><dd>${vec(g.normals[1])}</dd>
+    <dt>approach</dt><dd>${vec(g.approach)}</dd></dl>`;
+  const gp = S.set.params?.gripper ?? paramsFromForm().gripper;
+  const key = JSON.stringify(gp);
+  try {
+    if (!gripperCache.has(key)) gripperCache.set(key, parseObj(await api.gripperObj(gp)));
+    if (S.selected !== id) return;
+    viewer.setGripper(gripperCache.get(key), gripperPose(g));
+    S.gripperShown = true;
+  } catch (err) {
+    fail('Gripper model', err);
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Gallery, cached meshes, URL
+
+function drawGallery() {
+  $('gallery').innerHTML = EXAMPLES.map((e) => `<button type="button" data-example="${e.id}">${e.label}</button>`).join('');
+}
+
+async function refreshCached() {
+  let meshes;
+  try {
+    meshes = await api.listMeshes();
+  } catch {
+    return; // The list is a convenience; the rest of the page works without it.
+  }
+  if (meshes.length === 0) {
+    $('cached').innerHTML = '<li class="muted">none yet</li>';
+    return;
+  }
+  $('cached').innerHTML = meshes.slice(0, 50).map((m) => {
+    const hash = m.hash ?? m.mesh_hash;
+    const extra = [m.faces !== undefined ? `${m.faces} faces` : '', m.grasp_sets !== undefined ? `${m.grasp_sets} sets` : '']
+      .filter(Boolean).join(', ');
+    return `<li><button type="button" data-mesh="${hash}" title="${hash}"><code>${hash.slice(0, 10)}</code> <span class="muted">${extra}</span></button></li>`;
+  }).join('');
+}
+
+/** Opens a mesh and its grasp set `paramsHash`, or its newest set, or plans with the form. */
+async function openCached(hash, paramsHash = null, { planIfNone = false } = {}) {
+  stopJob();
+  try {
+    await openMesh(hash);
+  } catch (err) {
+    fail(`Mesh ${hash.slice(0, 12)}`, err);
+    return;
+  }
+  try {
+    let p = paramsHash;
+    if (!p) {
+      const sets = await api.graspSetsOf(hash);
+      sets.sort((a, b) => String(b.created ?? '').localeCompare(String(a.created ?? '')));
+      p = sets[0]?.params_hash ?? null;
+    }
+    if (p) {
+      showSet(await api.graspSet(hash, p));
+      say(`Grasp set ${p.slice(0, 12)} of mesh ${hash.slice(0, 12)}.`);
+    } else if (planIfNone) {
+      await plan();
+    } else {
+      say(`Mesh ${hash.slice(0, 12)} has no grasp set yet: press Plan.`);
+    }
+  } catch (err) {
+    fail('Grasp set', err);
+  }
+}
+
+function updateUrl() {
+  const q = new URLSearchParams();
+  if (S.meshHash) q.set('mesh', S.meshHash);
+  if (S.set) q.set('params', S.set.params_hash);
+  const url = q.toString() ? `/?${q}` : '/';
+  history.replaceState(null, '', url);
+  $('permalink').href = url;
+}
+
+// ---------------------------------------------------------------------------------------
+// Formatting
+
+function fmtQ(x) {
+  if (x === undefined || x === null || !Number.isFinite(x)) return '–';
+  return Math.abs(x) >= 0.01 || x === 0 ? x.toFixed(4) : x.toExponential(3);
+}
+const round = (x) => (Number.isFinite(x) ? Math.round(x * 1e6) / 1e6 : undefined);
+const mm = (p) => p.map((x) => (x * 1000).toFixed(2)).join(', ');
+const vec = (p) => p.map((x) => x.toFixed(3)).join(', ');
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
+}
+
+// ---------------------------------------------------------------------------------------
+// Wiring
+
+$('file').addEventListener('change', async (e) => {
+  const f = e.target.files?.[0];
+  if (f) await uploadBlob(f, f.name);
+  e.target.value = '';
+});
+$('gallery').addEventListener('click', (e) => {
+  const id = e.target.closest('button[data-example]')?.dataset.example;
+  if (id) uploadBlob(new Blob([exampleObj(id)], { type: 'text/plain' }), `example ${id}`);
+});
+$('cached').addEventListener('click', (e) => {
+  const hash = e.target.closest('button[data-mesh]')?.dataset.mesh;
+  if (hash) openCached(hash, null, { planIfNone: true });
+});
+$('params').addEventListener('submit', (e) => {
+  e.preventDefault();
+  plan();
+});
+$('cancel').addEventListener('click', async () => {
+  if (!S.job) return;
+  try {
+    await api.cancelJob(S.job.id);
+  } catch (err) {
+    fail('Cancel', err);
+  }
+});
+$('min-quality').addEventListener('input', applyFilter);
+$('poses').addEventListener('click', (e) => {
+  const b = e.target.closest('button[data-pose]');
+  if (b) selectPose(b.dataset.pose);
+});
+$('grasp-list').addEventListener('click', (e) => {
+  const li = e.target.closest('li[data-grasp]');
+  if (li) selectGrasp(Number(li.dataset.grasp));
+});
+$('palette').value = S.palette;
+$('palette').addEventListener('change', (e) => {
+  S.palette = e.target.value;
+  localStorage.setItem('dnaas.palette', S.palette);
+  applyFilter();
+  drawGraspList();
+  $('legend-bar').style.background = gradient(S.palette);
+});
+$('opacity').addEventListener('input', (e) => viewer.setMeshOpacity(Number(e.target.value)));
+for (const cb of document.querySelectorAll('input[data-layer]')) {
+  cb.addEventListener('change', () => viewer.setLayer(cb.dataset.layer, cb.checked));
+}
+for (const b of document.querySelectorAll('button[data-view]')) {
+  b.addEventListener('click', () => viewer.fit(b.dataset.view));
+}
+document.addEventListener('keydown', (e) => {
+  if (e.target.closest('input, select, textarea') || !S.set) return;
+  const poses = ['', ...S.set.stable_poses.map((p) => p.id)];
+  const at = poses.indexOf(S.pose === null ? '' : S.pose);
+  if (e.key === ']') selectPose(poses[(at + 1) % poses.length]);
+  else if (e.key === '[') selectPose(poses[(at - 1 + poses.length) % poses.length]);
+  else if (e.key === 'Escape') selectGrasp(null);
+  else if (e.key === 'f') viewer.fit();
+});
+
+window.__dnaas = Object.freeze({
+  state() {
+    return {
+      meshHash: S.meshHash,
+      paramsHash: S.set?.params_hash ?? null,
+      palette: S.palette,
+      grasps: S.set?.grasps.length ?? 0,
+      inScope: S.scope.length,
+      visible: S.visible.length,
+      drawn: viewer.grasps ? viewer.grasps.ids.length : 0,
+      minQuality: Number.isFinite(S.minQuality) ? S.minQuality : null,
+      qualityRange: [S.qlo, S.qhi],
+      selectedPose: S.pose,
+      poses: S.set?.stable_poses.map((p) => ({ id: p.id, probability: p.probability, crane: p.crane_grasps.length })) ?? [],
+      selectedGrasp: S.selected,
+      gripperShown: S.gripperShown,
+      histogram: histogram.counts(),
+      job: S.job ? { id: S.job.id, state: S.job.state, stages: { ...S.job.stages } } : null,
+      message: { ...S.message },
+      health: S.health ? { ...S.health } : null,
+      url: location.pathname + location.search,
+    };
+  },
+  /** Client coordinates of the middle of grasp `id` (to click it). */
+  screenOf(id) {
+    const g = S.byId.get(id);
+    return g ? viewer.project(g.center) : null;
+  },
+});
+
+// ---------------------------------------------------------------------------------------
+// Start
+
+drawGallery();
+$('legend-bar').style.background = gradient(S.palette);
+histogram.draw();
+refreshCached();
+{
+  const q = new URLSearchParams(location.search);
+  const mesh = q.get('mesh');
+  if (mesh) openCached(mesh, q.get('params'));
+}
