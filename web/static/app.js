@@ -230,6 +230,14 @@ const isTerminal = (s) => s === 'done' || s === 'failed' || s === 'cancelled';
 function jobUpdate(data, type) {
   const job = S.job;
   if (!job || isTerminal(job.state)) return;
+  // serde's externally tagged JobEvent: {"Progress": [...]}, {"Done": {...}}, {"Failed": {reason}}.
+  for (const [tag, t] of [['Progress', null], ['Done', 'done'], ['Failed', 'failed'], ['Cancelled', 'cancelled']]) {
+    if (data && typeof data === 'object' && data[tag] !== undefined) {
+      const inner = data[tag];
+      data = tag === 'Progress' ? { progress: inner } : { ...(typeof inner === 'object' ? inner : {}), state: t };
+      break;
+    }
+  }
   if (data.progress !== undefined) mergeProgress(job, data.progress);
   if (data.stages !== undefined) mergeProgress(job, data.stages);
   if (data.stage !== undefined) mergeProgress(job, [data]);
@@ -243,7 +251,7 @@ function jobUpdate(data, type) {
   if (job.state === 'done') finishJob(job);
   else if (job.state === 'failed' || job.state === 'cancelled') {
     const err = data.error;
-    const text = typeof err === 'string' ? err : err?.message ?? data.message ?? job.state;
+    const text = typeof err === 'string' ? err : err?.message ?? data.reason ?? data.message ?? job.state;
     endJob();
     say(`Job ${job.state}: ${text}`, 'error');
   }
