@@ -263,7 +263,7 @@ test('the permalink opens the same mesh and grasp set', async () => {
   await b.context.close();
 });
 
-test('downloads return the bytes the API serves', async () => {
+test('downloads return the bytes the API serves, and the view saves as PNG', async () => {
   const { page, context } = await open('/');
   const s = await uploadAndPlan(page, boxFile());
   const cases = [
@@ -280,6 +280,11 @@ test('downloads return the bytes the API serves', async () => {
   const set = JSON.parse(fs.readFileSync(await (await Promise.all([page.waitForEvent('download'), page.click('#download-set')]))[0].path(), 'utf8'));
   assert.equal(set.schema, 'dnaas.grasp_set/1');
   assert.equal(set.params_hash, s.paramsHash);
+  // The view as PNG (the canvas, read back thanks to preserveDrawingBuffer).
+  const [png] = await Promise.all([page.waitForEvent('download'), page.click('#snapshot')]);
+  const bytes = fs.readFileSync(await png.path());
+  assert.ok(bytes.subarray(0, 8).equals(Buffer.from([0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a])), 'PNG signature');
+  assert.ok(bytes.length > 5000, `PNG of ${bytes.length} bytes`);
   await context.close();
 });
 

@@ -642,6 +642,9 @@ for (const cb of document.querySelectorAll('input[data-layer]')) {
 for (const b of document.querySelectorAll('button[data-view]')) {
   b.addEventListener('click', () => viewer.fit(b.dataset.view));
 }
+$('snapshot').addEventListener('click', (e) => {
+  e.currentTarget.href = $('canvas').toDataURL('image/png');
+});
 document.addEventListener('keydown', (e) => {
   if (e.target.closest('input, select, textarea') || !S.set) return;
   const poses = ['', ...S.set.stable_poses.map((p) => p.id)];
