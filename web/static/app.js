@@ -8,6 +8,7 @@ import { Viewer } from './scene.js';
 import { Histogram, BINS } from './histogram.js';
 import { colour, gradient } from './palette.js';
 import { EXAMPLES, exampleObj } from './shapes.js';
+import { JobWatch } from './job.js';
 
 const $ = (id) => document.getElementById(id);
 const STAGES = ['prepare', 'sample', 'collide', 'robust', 'merge'];
@@ -26,7 +27,7 @@ const S = {
   pose: null, // stable pose id or null (mesh frame)
   selected: null,
   palette: localStorage.getItem('dnaas.palette') || 'green-red',
-  job: null, // {id, state, stages: {name: {done, total}}, source, timer}
+  job: null, // JobWatch: {id, state, stages: {name: {done, total}}, started}
   scope: [], // grasp ids in the current pose
   visible: [], // ... that pass the filter
   gripperShown: false,
@@ -181,100 +182,19 @@ async function plan() {
 }
 
 function watchJob(id) {
-  S.job = { id, state: 'queued', stages: {}, source: null, timer: null, started: performance.now() };
+  S.job = new JobWatch(id, {
+    onChange: () => drawProgress(),
+    onEnd: (job, text) => {
+      $('cancel').hidden = true;
+      drawProgress();
+      if (job.state === 'done') finishJob(job);
+      else say(`Job ${job.state}: ${text}`, 'error');
+    },
+  });
   $('progress').hidden = false;
   $('cancel').hidden = false;
   drawProgress();
   say(`Job ${id} queued.`);
-  if (typeof EventSource === 'function') {
-    const es = new EventSource(api.eventsUrl(id));
-    S.job.source = es;
-    const onEvent = (e) => {
-      let data = {};
-      try { data = JSON.parse(e.data); } catch { /* keep-alive or plain text */ }
-      jobUpdate(data, e.type);
-    };
-    for (const t of ['message', 'progress', 'stage', 'state', 'done', 'failed', 'cancelled']) {
-      es.addEventListener(t, onEvent);
-    }
-    es.onerror = () => {
-      // Closed or never opened: if the job is still live, fall back to polling.
-      es.close();
-      if (S.job && S.job.id === id && S.job.source === es) {
-        S.job.source = null;
-        if (!isTerminal(S.job.state)) poll(id);
-      }
-    };
-  } else {
-    poll(id);
-  }
-}
-
-function poll(id) {
-  const tick = async () => {
-    if (!S.job || S.job.id !== id) return;
-    try {
-      jobUpdate(await api.jobStatus(id), 'status');
-    } catch (err) {
-      fail('Job status', err);
-      return;
-    }
-    if (S.job && S.job.id === id && !isTerminal(S.job.state)) S.job.timer = setTimeout(tick, 300);
-  };
-  tick();
-}
-
-const isTerminal = (s) => s === 'done' || s === 'failed' || s === 'cancelled';
-
-/** Folds one status or event into the job; tolerant of the several shapes a server may use. */
-function jobUpdate(data, type) {
-  const job = S.job;
-  if (!job || isTerminal(job.state)) return;
-  // serde's externally tagged JobEvent: {"Progress": [...]}, {"Done": {...}}, {"Failed": {reason}}.
-  for (const [tag, t] of [['Progress', null], ['Done', 'done'], ['Failed', 'failed'], ['Cancelled', 'cancelled']]) {
-    if (data && typeof data === 'object' && data[tag] !== undefined) {
-      const inner = data[tag];
-      data = tag === 'Progress' ? { progress: inner } : { ...(typeof inner === 'object' ? inner : {}), state: t };
-      break;
-    }
-  }
-  if (data.progress !== undefined) mergeProgress(job, data.progress);
-  if (data.stages !== undefined) mergeProgress(job, data.stages);
-  if (data.stage !== undefined) mergeProgress(job, [data]);
-  let state = data.state ?? data.status;
-  if (type === 'done' || type === 'failed' || type === 'cancelled') state = type;
-  if (data.kind && isTerminal(data.kind)) state = data.kind;
-  if (data.type && isTerminal(data.type)) state = data.type;
-  if (typeof state === 'string') job.state = state.toLowerCase();
-  else if (job.state === 'queued' && Object.keys(job.stages).length) job.state = 'running';
-  drawProgress();
-  if (job.state === 'done') finishJob(job);
-  else if (job.state === 'failed' || job.state === 'cancelled') {
-    const err = data.error;
-    const text = typeof err === 'string' ? err : err?.message ?? data.reason ?? data.message ?? job.state;
-    endJob();
-    say(`Job ${job.state}: ${text}`, 'error');
-  }
-}
-
-function mergeProgress(job, p) {
-  const put = (stage, done, total) => {
-    if (!stage) return;
-    job.stages[String(stage).toLowerCase()] = { done: Number(done) || 0, total: Number(total) || 0 };
-  };
-  const one = (stage, v) => {
-    if (v === null || v === undefined) return;
-    if (typeof v === 'number') put(stage, v <= 1 ? v * 100 : v, v <= 1 ? 100 : v);
-    else if (Array.isArray(v)) put(stage, v[0], v[1]);
-    else if (typeof v === 'object') {
-      put(stage ?? v.stage ?? v.name, v.done ?? v.completed ?? v.finished ?? 0, v.total ?? v.tasks ?? v.of ?? 0);
-    }
-  };
-  if (Array.isArray(p)) for (const v of p) one(v.stage ?? v.name, v);
-  else if (p && typeof p === 'object') {
-    if (p.stage !== undefined) one(p.stage, p);
-    else for (const [k, v] of Object.entries(p)) one(k, v);
-  }
 }
 
 function drawProgress() {
@@ -295,9 +215,9 @@ function drawProgress() {
 }
 
 async function finishJob(job) {
-  endJob();
   try {
     const set = await api.jobGrasps(job.id);
+    if (S.job !== job) return; // superseded by a newer plan
     say(`Planned ${set.grasps.length} grasps in ${((performance.now() - job.started) / 1000).toFixed(1)} s.`);
     showSet(set);
   } catch (err) {
@@ -305,19 +225,12 @@ async function finishJob(job) {
   }
 }
 
-function endJob() {
-  if (!S.job) return;
-  S.job.source?.close();
-  S.job.source = null;
-  clearTimeout(S.job.timer);
-  $('cancel').hidden = true;
-  drawProgress();
-}
-
 function stopJob() {
-  if (S.job && !isTerminal(S.job.state)) {
+  if (S.job && !S.job.closed) {
+    S.job.close();
     S.job.state = 'abandoned';
-    endJob();
+    $('cancel').hidden = true;
+    drawProgress();
   }
 }
 
