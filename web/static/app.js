@@ -265,10 +265,9 @@ function showSet(set) {
     // A set for another mesh (permalink race): ignore, the caller opens the mesh first.
     return;
   }
-  const keepMesh = S.meshParsed;
   clearSet();
-  S.meshParsed = keepMesh;
   S.set = set;
+  rescaleMesh(set);
   set.grasps.forEach((g, i) => {
     S.byId.set(g.id, g);
     S.rank.set(g.id, i + 1);
@@ -287,6 +286,25 @@ function showSet(set) {
   setSlider(0);
   viewer.fit();
   updateUrl();
+}
+
+/**
+ * The set's geometry is after `units` scaling; if the server keeps the canonical mesh in the
+ * file's units, draw it scaled to match (detected from the bounds, so either choice works).
+ */
+function rescaleMesh(set) {
+  const b = set.mesh?.bounds;
+  const p = S.meshParsed;
+  if (!b || !p) return;
+  const ext = (lo, hi) => Math.max(...[0, 1, 2].map((k) => hi[k] - lo[k]));
+  const ratio = ext(b[0], b[1]) / ext(p.bounds.min, p.bounds.max);
+  const scale = [0.001, 0.01, 100, 1000].find((f) => Math.abs(ratio / f - 1) < 1e-3);
+  if (!scale) return;
+  const positions = p.positions.map((x) => x * scale);
+  const min = p.bounds.min.map((x) => x * scale);
+  const max = p.bounds.max.map((x) => x * scale);
+  S.meshParsed = { ...p, positions, bounds: { min, max } };
+  viewer.setMesh(S.meshParsed);
 }
 
 function normalised(q) {
