@@ -1,6 +1,6 @@
 //! Embeds the web viewer at compile time: every file under `<workspace>/web/static/`, plus
-//! three.js (`three.module.js`, `OrbitControls.js`) from `web/node_modules/three`, served
-//! under `/assets/`. When three.js is missing, `npm ci` is tried once (only when `npm` and
+//! three.js (`three.module.js`, the `three.core.js` it imports, `OrbitControls.js`) from
+//! `web/node_modules/three`, served under `/assets/`. When three.js is missing, `npm ci` is tried once (only when `npm` and
 //! `web/package-lock.json` exist); when the viewer still cannot be assembled, a fallback
 //! index page explaining how to get it is embedded instead, with a cargo warning. So
 //! `cargo build` never fails for lack of npm.
@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const THREE: &str = "node_modules/three/build/three.module.js";
+/// `three.module.js` starts with `import ... from './three.core.js'` (three r17x and later).
+const CORE: &str = "node_modules/three/build/three.core.js";
 const ORBIT: &str = "node_modules/three/examples/jsm/controls/OrbitControls.js";
 
 const FALLBACK: &str = "<!doctype html>
@@ -53,10 +55,12 @@ fn main() {
     if has_index && !web.join(THREE).is_file() {
         try_npm(&web);
     }
-    let three_ok = web.join(THREE).is_file() && web.join(ORBIT).is_file();
+    let three_ok =
+        web.join(THREE).is_file() && web.join(CORE).is_file() && web.join(ORBIT).is_file();
     let viewer = has_index && three_ok;
     if viewer {
         assets.push(("/assets/three.module.js".into(), web.join(THREE)));
+        assets.push(("/assets/three.core.js".into(), web.join(CORE)));
         assets.push(("/assets/OrbitControls.js".into(), web.join(ORBIT)));
     } else {
         let why =

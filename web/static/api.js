@@ -33,8 +33,9 @@ async function json(path, init) {
 }
 
 /** POST the raw file. -> {mesh_hash, vertices, faces, closed, warnings} */
-export async function uploadMesh(blob) {
-  const { body } = await json('/meshes', {
+export async function uploadMesh(blob, units = 'm') {
+  const q = units && units !== 'm' ? `?units=${encodeURIComponent(units)}` : '';
+  const { body } = await json(`/meshes${q}`, {
     method: 'POST',
     headers: { 'Content-Type': 'application/octet-stream' },
     body: blob,

@@ -64,7 +64,7 @@ async function uploadBlob(blob, label) {
   say(`Uploading ${label}…`);
   let info;
   try {
-    info = await api.uploadMesh(blob);
+    info = await api.uploadMesh(blob, $('units').value);
   } catch (err) {
     const text = fail(`Upload of ${label} refused`, err);
     const box = $('upload-error');
@@ -482,7 +482,8 @@ async function openCached(hash, paramsHash = null, { planIfNone = false } = {}) 
     let p = paramsHash;
     if (!p) {
       const sets = await api.graspSetsOf(hash);
-      sets.sort((a, b) => String(b.created ?? '').localeCompare(String(a.created ?? '')));
+      const t = (e) => (typeof e.created === 'number' ? e.created : Date.parse(e.created ?? '') || 0);
+      sets.sort((a, b) => t(b) - t(a));
       p = sets[0]?.params_hash ?? null;
     }
     if (p) {

@@ -91,6 +91,7 @@ mod tests {
         assert!(etag.starts_with('"') && etag.ends_with('"'));
         if viewer_embedded() {
             assert!(find("/assets/three.module.js").is_some());
+            assert!(find("/assets/three.core.js").is_some());
             assert!(find("/assets/OrbitControls.js").is_some());
         }
     }
