@@ -342,6 +342,11 @@ test('re-planning with edited gripper parameters gives a new set and live job st
   assert.equal(s1.meshHash, s0.meshHash);
   assert.ok(s1.grasps <= 40);
   assert.equal(s1.job.state, 'done');
+  assert.ok(s1.job.received.events >= 1, `server-sent events received: ${JSON.stringify(s1.job.received)}`);
+  for (const stage of ['prepare', 'sample', 'collide', 'robust']) {
+    const st = s1.job.stages[stage];
+    assert.ok(st && st.total > 0 && st.done === st.total, `stage ${stage}: ${JSON.stringify(st)}`);
+  }
   assert.equal(await page.inputValue('#g-width'), '40', 'the form shows the set\'s parameters');
   const set = await (await fetch(`${BASE}/api/v1/meshes/${s1.meshHash}/grasp-sets/${s1.paramsHash}`)).json();
   assert.equal(set.params.gripper.width, 0.04);
@@ -372,5 +377,23 @@ test('the gallery uploads a generated example and the server lists it as cached'
   await page.waitForSelector(`#cached button[data-mesh="${s.meshHash}"]`, { timeout: 5000 });
   await shot(page, 'l-bracket');
   assert.deepEqual(errors, []);
+  await context.close();
+});
+
+test('an out-of-range gripper is refused with the server\'s reason and the shown set stays', async () => {
+  const { page, context } = await open('/');
+  const s0 = await uploadAndPlan(page, boxFile());
+  await page.fill('#g-width', '5000'); // 5 m
+  const [res] = await Promise.all([
+    page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST'),
+    page.click('#plan'),
+  ]);
+  assert.ok(res.status() >= 400 && res.status() < 500, `status ${res.status()}`);
+  const { error } = await res.json();
+  await page.waitForFunction(() => window.__dnaas.state().message.kind === 'error');
+  const s1 = await state(page);
+  assert.ok(s1.message.text.includes(error.message), `${s1.message.text} vs ${error.message}`);
+  assert.equal(s1.paramsHash, s0.paramsHash, 'the previous set is still shown');
+  assert.equal(s1.drawn, s0.drawn);
   await context.close();
 });

@@ -604,7 +604,7 @@ window.__dnaas = Object.freeze({
       selectedGrasp: S.selected,
       gripperShown: S.gripperShown,
       histogram: histogram.counts(),
-      job: S.job ? { id: S.job.id, state: S.job.state, stages: { ...S.job.stages } } : null,
+      job: S.job ? { id: S.job.id, state: S.job.state, stages: { ...S.job.stages }, received: { ...S.job.received } } : null,
       message: { ...S.message },
       health: S.health ? { ...S.health } : null,
       url: location.pathname + location.search,

@@ -21,6 +21,7 @@ export class JobWatch {
     this.source = null;
     this.timer = null;
     this.closed = false;
+    this.received = { events: 0, polls: 0 }; // updates by source (shown by the test hook)
     if (typeof EventSource === 'function') this.stream();
     else this.poll(POLL_MS);
     this.watchdog = setInterval(() => this.pollOnce(), WATCHDOG_MS);
@@ -32,6 +33,7 @@ export class JobWatch {
     const onEvent = (e) => {
       let data = {};
       try { data = JSON.parse(e.data); } catch { /* keep-alive or plain text */ }
+      this.received.events += 1;
       this.update(data, e.type);
     };
     for (const t of ['message', 'progress', 'stage', 'state', 'status', 'done', 'failed', 'cancelled']) {
@@ -48,7 +50,9 @@ export class JobWatch {
   async pollOnce() {
     if (this.closed) return;
     try {
-      this.update(await api.jobStatus(this.id), 'status');
+      const status = await api.jobStatus(this.id);
+      this.received.polls += 1;
+      this.update(status, 'status');
     } catch {
       // Transient: the stream or the next poll will tell.
     }
