@@ -363,6 +363,18 @@ test('the mesh-health panel flags a part that is probably in the wrong units', a
   assert.deepEqual(s.health.bboxMm.map((x) => Math.round(x)), [3, 2, 4]);
   assert.ok(s.health.warnings.some((w) => w.includes('mm')), JSON.stringify(s.health.warnings));
   assert.match(await page.locator('#health').innerText(), /3\.0 × 2\.0 × 4\.0 mm/);
+  // The same box written in mm: read as metres it is 100 m long (warned); with units = mm
+  // the server scales it at upload and it is 30 x 45 x 100 mm again.
+  const mmFile = boxFile(30, 45, 100);
+  await page.setInputFiles('#file', mmFile);
+  await page.waitForFunction(() => window.__dnaas.state().health?.bboxMm[2] > 1000, null, { timeout: 20000 });
+  const big = await state(page);
+  assert.ok(big.health.warnings.some((w) => w.includes(' m long')), JSON.stringify(big.health.warnings));
+  await page.selectOption('#units', 'mm');
+  await uploadAndPlan(page, mmFile);
+  const ok = await state(page);
+  assert.deepEqual(ok.health.bboxMm.map((x) => Math.round(x)), [30, 45, 100]);
+  assert.deepEqual(ok.health.warnings, []);
   await context.close();
 });
 
