@@ -261,6 +261,13 @@ test('the permalink opens the same mesh and grasp set', async () => {
   assert.equal(s1.job, null, 'opened from the cache, no job');
   assert.deepEqual(b.errors, []);
   await b.context.close();
+  // Mesh only: the newest cached set of that mesh, and the URL gains its params hash.
+  const c = await open(`/?mesh=${s0.meshHash}`);
+  await c.page.waitForFunction(() => window.__dnaas.state().drawn > 0, null, { timeout: 20000 });
+  const s2 = await state(c.page);
+  assert.equal(s2.meshHash, s0.meshHash);
+  assert.match(s2.url, new RegExp(`^/\\?mesh=${s0.meshHash}&params=[0-9a-f]{64}$`));
+  await c.context.close();
 });
 
 test('downloads return the bytes the API serves, and the view saves as PNG', async () => {
