@@ -44,6 +44,10 @@ cleanup() {
 }
 trap cleanup EXIT
 
+# Run a private copy: a target dir shared with another checkout may relink the binary.
+cp "$bin" "$work/dnaas-coordinator"
+bin="$work/dnaas-coordinator"
+
 echo "== start coordinator: http 127.0.0.1:$http_port, zenoh tcp/127.0.0.1:$zenoh_port, db $work/db"
 "$bin" --workers 2 --http "127.0.0.1:$http_port" --listen "tcp/127.0.0.1:$zenoh_port" \
   --db "$work/db" >"$log" 2>&1 &
@@ -65,6 +69,18 @@ for i in $(seq 300); do
   sleep 0.1
 done
 echo "== coordinator answers at $url"
+
+# The viewer is embedded at compile time: make sure this binary serves this checkout's files.
+for f in web/static/*; do
+  name="$(basename "$f")"
+  path="/$name"
+  [[ "$name" == index.html ]] && path="/"
+  if ! curl -fsS "$url$path" | cmp -s - "$f"; then
+    echo "run.sh: the coordinator serves a different $path than $f: a stale or foreign build" >&2
+    echo "        (rebuild: cargo build -p coordinator; a CARGO_TARGET_DIR shared between checkouts can cause this)" >&2
+    exit 1
+  fi
+done
 
 status=0
 DNAAS_URL="$url" node --test --test-concurrency=1 tests/browser/ || status=$?
