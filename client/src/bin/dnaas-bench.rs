@@ -46,7 +46,23 @@ struct Row {
     faces: usize,
     grasps: usize,
     poses: usize,
+    /// Weld, orient, hash and BVH build of the triangles (what a worker does once per mesh).
+    load: f64,
     stages: [f64; 5],
+}
+
+/// Builds the prepared mesh `repeat` times; returns the last and the median time (ms).
+fn load_timed(mesh: &planner::mesh::Mesh, repeat: usize) -> Result<(PreparedMesh, f64)> {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..repeat.max(1) {
+        let start = Instant::now();
+        let loaded: LoadedMesh =
+            from_triangles(mesh.vertices.clone(), mesh.faces.clone(), &LoadOptions::default())?;
+        last = Some(PreparedMesh::new(loaded)?);
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok((last.context("no run")?, median(times)))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -107,9 +123,7 @@ fn main() -> Result<()> {
             if level > 0 {
                 mesh = subdivide(&mesh);
             }
-            let loaded: LoadedMesh =
-                from_triangles(mesh.vertices.clone(), mesh.faces.clone(), &LoadOptions::default())?;
-            let prepared = PreparedMesh::new(loaded)?;
+            let (prepared, load) = load_timed(&mesh, args.repeat)?;
             let mut params = PlanParams { profile, ..PlanParams::default() };
             params.gripper.width = width;
             let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
@@ -120,6 +134,7 @@ fn main() -> Result<()> {
                 faces: prepared.mesh.faces.len(),
                 grasps: g,
                 poses: p,
+                load,
                 stages: t,
             });
         }
@@ -127,8 +142,7 @@ fn main() -> Result<()> {
     for profile in [Profile::Dnaas, Profile::Default] {
         // 4 cm across: fits the default 5 cm opening (a 10 cm sphere has no grasp at all).
         let s = icosphere(0.02, 5);
-        let prepared =
-            PreparedMesh::new(from_triangles(s.vertices, s.faces, &LoadOptions::default())?)?;
+        let (prepared, load) = load_timed(&s, args.repeat)?;
         let params = PlanParams { profile, ..PlanParams::default() };
         let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
         let pn = if profile == Profile::Dnaas { "dnaas" } else { "default" };
@@ -138,29 +152,51 @@ fn main() -> Result<()> {
             faces: prepared.mesh.faces.len(),
             grasps: g,
             poses: p,
+            load,
             stages: t,
         });
     }
     println!(
-        "| object | profile | faces | grasps | poses | prepare ms | sample ms | collide ms | robust ms | total ms |"
+        "| object | profile | faces | grasps | poses | load ms | prepare ms | sample ms | collide ms | robust ms | plan ms | load + plan ms |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in &rows {
         let s = r.stages;
         println!(
-            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]
+            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            r.object,
+            r.profile,
+            r.faces,
+            r.grasps,
+            r.poses,
+            r.load,
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            r.load + s[4]
         );
     }
     if let Some(csv) = &args.csv {
         let mut text = String::from(
-            "object,profile,faces,grasps,poses,prepare_ms,sample_ms,collide_ms,robust_ms,total_ms\n",
+            "object,profile,faces,grasps,poses,load_ms,prepare_ms,sample_ms,collide_ms,robust_ms,plan_ms\n",
         );
         for r in &rows {
             let s = r.stages;
             text += &format!(
-                "{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
-                r.object, r.profile, r.faces, r.grasps, r.poses, s[0], s[1], s[2], s[3], s[4]
+                "{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
+                r.object,
+                r.profile,
+                r.faces,
+                r.grasps,
+                r.poses,
+                r.load,
+                s[0],
+                s[1],
+                s[2],
+                s[3],
+                s[4]
             );
         }
         std::fs::write(csv, text).with_context(|| format!("cannot write {}", csv.display()))?;
