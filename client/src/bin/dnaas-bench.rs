@@ -51,6 +51,22 @@ struct Row {
     stages: [f64; 5],
 }
 
+impl Row {
+    /// The row's cells, times with `decimals` digits.
+    fn cells(&self, decimals: usize) -> Vec<String> {
+        let mut c = vec![
+            self.object.clone(),
+            self.profile.to_string(),
+            self.faces.to_string(),
+            self.grasps.to_string(),
+            self.poses.to_string(),
+        ];
+        let times = [self.load].into_iter().chain(self.stages).chain([self.load + self.stages[4]]);
+        c.extend(times.map(|t| format!("{t:.decimals$}")));
+        c
+    }
+}
+
 /// Builds the prepared mesh `repeat` times; returns the last and the median time (ms).
 fn load_timed(mesh: &planner::mesh::Mesh, repeat: usize) -> Result<(PreparedMesh, f64)> {
     let mut times = Vec::new();
@@ -156,48 +172,21 @@ fn main() -> Result<()> {
             stages: t,
         });
     }
-    println!(
-        "| object | profile | faces | grasps | poses | load ms | prepare ms | sample ms | collide ms | robust ms | plan ms | load + plan ms |"
-    );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let header = ["object", "profile", "faces", "grasps", "poses", "load ms", "prepare ms"];
+    let header =
+        [&header[..], &["sample ms", "collide ms", "robust ms", "plan ms", "load + plan ms"]]
+            .concat();
+    println!("| {} |", header.join(" | "));
+    println!("|---|---|{}", "---:|".repeat(header.len() - 2));
     for r in &rows {
-        let s = r.stages;
-        println!(
-            "| {} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
-            r.object,
-            r.profile,
-            r.faces,
-            r.grasps,
-            r.poses,
-            r.load,
-            s[0],
-            s[1],
-            s[2],
-            s[3],
-            s[4],
-            r.load + s[4]
-        );
+        println!("| {} |", r.cells(1).join(" | "));
     }
     if let Some(csv) = &args.csv {
-        let mut text = String::from(
-            "object,profile,faces,grasps,poses,load_ms,prepare_ms,sample_ms,collide_ms,robust_ms,plan_ms\n",
-        );
+        let names: Vec<String> =
+            header.iter().map(|h| h.replace(" + ", "_").replace(' ', "_")).collect();
+        let mut text = names.join(",") + "\n";
         for r in &rows {
-            let s = r.stages;
-            text += &format!(
-                "{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}\n",
-                r.object,
-                r.profile,
-                r.faces,
-                r.grasps,
-                r.poses,
-                r.load,
-                s[0],
-                s[1],
-                s[2],
-                s[3],
-                s[4]
-            );
+            text += &(r.cells(3).join(",") + "\n");
         }
         std::fs::write(csv, text).with_context(|| format!("cannot write {}", csv.display()))?;
     }
