@@ -36,9 +36,9 @@ struct Args {
     /// Worker process counts for the no-op runs.
     #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
     workers: Vec<usize>,
-    /// Slots of each no-op worker.
-    #[arg(long, default_value_t = 16)]
-    slots: u32,
+    /// Slot counts of each no-op worker (one row per worker count and slot count).
+    #[arg(long, value_delimiter = ',', default_value = "16,64")]
+    slots: Vec<u32>,
     /// Runs of the 72k request in each mode (the first is cold).
     #[arg(long, default_value_t = 6)]
     repeat: usize,
@@ -91,32 +91,34 @@ async fn noop_runs(args: &Args) -> Result<()> {
     println!("## Coordinator round trips (no-op tasks, {} per job)\n", args.noop_tasks);
     println!("| worker processes | slots each | tasks | seconds | leases+results per s |");
     println!("|---:|---:|---:|---:|---:|");
-    for &n in &args.workers {
-        let mut c = Cluster::new();
-        c.start_coordinator(&["--workers", "0"]);
-        let slots = args.slots.to_string();
-        for _ in 0..n {
-            c.start_worker(&[], &["--slots", &slots]);
+    for &slots in &args.slots {
+        for &n in &args.workers {
+            let (secs, rate) = noop_run(n, slots, args.noop_tasks).await?;
+            println!("| {n} | {slots} | {} | {secs:.2} | {rate:.0} |", args.noop_tasks);
         }
-        let s = session(&c.endpoint()).await?;
-        let keys = KeySpace::new("dnaas")?;
-        // Wait until every worker is registered (a warm-up job of one task per slot).
-        let warm = submit_noop(&s, &keys, n as u32 * args.slots).await?;
-        wait_done(&s, &keys, &warm, Duration::from_secs(60)).await?;
-        let start = Instant::now();
-        let job = submit_noop(&s, &keys, args.noop_tasks).await?;
-        wait_done(&s, &keys, &job, Duration::from_secs(600)).await?;
-        let secs = start.elapsed().as_secs_f64();
-        println!(
-            "| {n} | {} | {} | {secs:.2} | {:.0} |",
-            args.slots,
-            args.noop_tasks,
-            args.noop_tasks as f64 / secs
-        );
-        drop(s);
     }
     println!();
     Ok(())
+}
+
+/// One no-op job of `tasks` through `n` worker processes of `slots` slots: (seconds, tasks/s).
+async fn noop_run(n: usize, slots: u32, tasks: u32) -> Result<(f64, f64)> {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0"]);
+    let slot_arg = slots.to_string();
+    for _ in 0..n {
+        c.start_worker(&[], &["--slots", &slot_arg]);
+    }
+    let s = session(&c.endpoint()).await?;
+    let keys = KeySpace::new("dnaas")?;
+    // Wait until every worker is registered (a warm-up job of one task per slot).
+    let warm = submit_noop(&s, &keys, n as u32 * slots).await?;
+    wait_done(&s, &keys, &warm, Duration::from_secs(60)).await?;
+    let start = Instant::now();
+    let job = submit_noop(&s, &keys, tasks).await?;
+    wait_done(&s, &keys, &job, Duration::from_secs(600)).await?;
+    let secs = start.elapsed().as_secs_f64();
+    Ok((secs, tasks as f64 / secs))
 }
 
 async fn submit_noop(s: &zenoh::Session, keys: &KeySpace, tasks: u32) -> Result<JobId> {
