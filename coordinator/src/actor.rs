@@ -200,3 +200,139 @@ fn execute(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The group-commit rule with a storage whose flush can be made to fail.
+
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+    use planner::mesh::MeshHash;
+    use protocol::msg::{GraspSetEntry, JobState, SubmitReply};
+    use protocol::{JobId, ParamsHash, TaskId};
+
+    use super::*;
+    use crate::engine::{EngineConfig, JobKind, JobRecord};
+    use crate::store::{MeshMeta, SledStore, Storage, StoreError};
+
+    /// Sled, with a switch that makes `flush` fail (a full disk, an I/O error).
+    struct FlakyFlush {
+        inner: Store,
+        fail: AtomicBool,
+        flushes: AtomicUsize,
+    }
+
+    impl Storage for FlakyFlush {
+        fn flush(&self) -> Result<(), StoreError> {
+            self.flushes.fetch_add(1, Ordering::SeqCst);
+            if self.fail.load(Ordering::SeqCst) {
+                return Err(StoreError::Io(std::io::Error::other("injected: disk full")));
+            }
+            self.inner.flush()
+        }
+        fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
+            self.inner.put_mesh(hash, blob)
+        }
+        fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
+            self.inner.put_mesh_meta(hash, meta)
+        }
+        fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
+            self.inner.list_meshes()
+        }
+        fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
+            self.inner.has_mesh(hash)
+        }
+        fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError> {
+            self.inner.get_mesh(hash)
+        }
+        fn put_grasp_set(
+            &self,
+            mesh: &MeshHash,
+            params: &ParamsHash,
+            job: &JobId,
+            created_ms: u64,
+            set: &[u8],
+        ) -> Result<(), StoreError> {
+            self.inner.put_grasp_set(mesh, params, job, created_ms, set)
+        }
+        fn get_grasp_set(
+            &self,
+            mesh: &MeshHash,
+            params: &ParamsHash,
+        ) -> Result<Option<Vec<u8>>, StoreError> {
+            self.inner.get_grasp_set(mesh, params)
+        }
+        fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError> {
+            self.inner.list_grasp_sets(mesh)
+        }
+        fn put_job(&self, job: &JobRecord) -> Result<(), StoreError> {
+            self.inner.put_job(job)
+        }
+        fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+            self.inner.jobs()
+        }
+        fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
+            self.inner.put_result(task, output)
+        }
+        fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
+            self.inner.results_of(job)
+        }
+        fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
+            self.inner.delete_results_of(job)
+        }
+        fn next_epoch(&self) -> Result<u32, StoreError> {
+            self.inner.next_epoch()
+        }
+    }
+
+    fn noop_job(id: &str) -> JobRecord {
+        JobRecord {
+            id: JobId::new(id).unwrap(),
+            kind: JobKind::Noop { tasks: 3 },
+            state: JobState::Queued,
+            error: None,
+            created_ms: 0,
+        }
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn a_failed_flush_acknowledges_nothing_of_its_batch() {
+        let dir = tempfile::tempdir().unwrap();
+        let (inner, _) = SledStore::open(&dir.path().join("db")).unwrap();
+        let flaky = Arc::new(FlakyFlush {
+            inner,
+            fail: AtomicBool::new(true),
+            flushes: AtomicUsize::new(0),
+        });
+        let store: Store = flaky.clone();
+        let (events_tx, mut events_rx) = mpsc::unbounded_channel();
+        let (engine, thread) = spawn(Engine::new(EngineConfig::default(), 1), store, events_tx);
+
+        // The job record cannot be made durable: the submitter gets no acceptance.
+        let r = engine.call(|token| Event::Submit { token, record: noop_job("lost") }).await;
+        assert!(r.is_err(), "a submission was acknowledged although its flush failed: {r:?}");
+        assert!(flaky.flushes.load(Ordering::SeqCst) >= 1, "the batch was never flushed");
+        assert!(events_rx.try_recv().is_err(), "an event was published for an undurable batch");
+
+        // Once storage works again, the next submission is acknowledged after a flush.
+        flaky.fail.store(false, Ordering::SeqCst);
+        let before = flaky.flushes.load(Ordering::SeqCst);
+        match engine.call(|token| Event::Submit { token, record: noop_job("kept") }).await {
+            Ok(Reply::Submit(SubmitReply::Accepted { job, .. })) => {
+                assert_eq!(job.as_str(), "kept")
+            }
+            other => panic!("not accepted: {other:?}"),
+        }
+        assert!(flaky.flushes.load(Ordering::SeqCst) > before, "acknowledged before a flush");
+        let stored: Vec<String> =
+            flaky.inner.jobs().unwrap().into_iter().map(|j| j.id.as_str().to_string()).collect();
+        assert!(
+            stored.contains(&"kept".to_string()),
+            "the acknowledged job is not stored: {stored:?}"
+        );
+
+        engine.stop();
+        thread.join().unwrap();
+    }
+}

@@ -17,7 +17,7 @@ use crate::engine::{Engine, EngineConfig, Event};
 use crate::http::HttpConfig;
 use crate::ops::Ctx;
 use crate::serve;
-use crate::store::{OpenOutcome, Store};
+use crate::store::{OpenOutcome, SledStore};
 
 /// Coordinator settings.
 #[derive(Debug, Clone)]
@@ -151,7 +151,7 @@ impl Coordinator {
     pub async fn start(session: Session, cfg: CoordinatorConfig) -> Result<Coordinator, RunError> {
         let db = cfg.db.clone();
         let (store, epoch, recovered) = tokio::task::spawn_blocking(move || -> Result<_, RunError> {
-        let (store, outcome) = Store::open(&db)?;
+        let (store, outcome) = SledStore::open(&db)?;
         if let OpenOutcome::Quarantined(p) = &outcome {
             tracing::error!(moved_to = %p.display(), "the database was unreadable: started with an empty one");
         }

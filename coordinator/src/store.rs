@@ -1,12 +1,13 @@
-//! Durable state in sled, behind the small [`Store`] API: canonical meshes by hash, grasp
+//! Durable state in sled, behind the small [`Storage`] trait: canonical meshes by hash, grasp
 //! sets by (mesh hash, params hash), job records and task results. Writes become durable at
-//! [`Store::flush`]; the coordinator acknowledges nothing before it (group commit).
+//! [`Storage::flush`]; the coordinator acknowledges nothing before it (group commit).
 //!
 //! Opening is crash-proof: a database that fails to open (corruption, or a panic inside
 //! sled) is moved aside to `<dir>.corrupt-<n>` and a fresh one is created, so a damaged
 //! cache never becomes a crash loop. Everything in it can be recomputed.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use planner::mesh::MeshHash;
 use protocol::msg::GraspSetEntry;
@@ -35,7 +36,7 @@ pub enum StoreError {
     Io(#[from] std::io::Error),
 }
 
-/// How [`Store::open`] went.
+/// How [`SledStore::open`] went.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum OpenOutcome {
     /// Opened the existing database (or created a new one where none was).
@@ -67,9 +68,8 @@ pub struct MeshMeta {
     pub created_ms: u64,
 }
 
-/// The coordinator's database.
-#[derive(Clone)]
-pub struct Store {
+/// The coordinator's database in sled.
+pub struct SledStore {
     db: sled::Db,
     meshes: sled::Tree,
     mesh_meta: sled::Tree,
@@ -102,7 +102,70 @@ fn result_key(task: &TaskId) -> Vec<u8> {
     k
 }
 
-impl Store {
+/// What the coordinator needs of durable storage. [`SledStore`] is the implementation;
+/// tests may wrap it to inject failures. Writes become durable at [`Storage::flush`].
+pub trait Storage: Send + Sync {
+    /// Makes every previous write durable.
+    fn flush(&self) -> Result<(), StoreError>;
+
+    /// Stores a canonical mesh (encoded `MeshBlob`).
+    fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError>;
+
+    /// Stores the listing facts of a mesh, unless it has them already (keeps `created_ms`).
+    fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError>;
+
+    /// Every stored mesh with its listing facts (`None` for meshes stored without them).
+    fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError>;
+
+    /// Whether a mesh is stored.
+    fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError>;
+
+    /// The encoded `MeshBlob` of `hash`.
+    fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError>;
+
+    /// Stores a finished grasp set (encoded `GraspSet`).
+    fn put_grasp_set(
+        &self,
+        mesh: &MeshHash,
+        params: &ParamsHash,
+        job: &JobId,
+        created_ms: u64,
+        set: &[u8],
+    ) -> Result<(), StoreError>;
+
+    /// The encoded `GraspSet` for (mesh, params).
+    fn get_grasp_set(
+        &self,
+        mesh: &MeshHash,
+        params: &ParamsHash,
+    ) -> Result<Option<Vec<u8>>, StoreError>;
+
+    /// The grasp sets cached for `mesh`.
+    fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError>;
+
+    /// Writes a job record.
+    fn put_job(&self, job: &JobRecord) -> Result<(), StoreError>;
+
+    /// Every job record.
+    fn jobs(&self) -> Result<Vec<JobRecord>, StoreError>;
+
+    /// Stores the encoded result of `task`.
+    fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError>;
+
+    /// Every stored result of `job`, as `(task, encoded output)`.
+    fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError>;
+
+    /// Drops the task results of a finished job (its grasp set is stored).
+    fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError>;
+
+    /// A persistent counter, incremented and flushed: the coordinator's epoch.
+    fn next_epoch(&self) -> Result<u32, StoreError>;
+}
+
+/// A shared handle on the coordinator's storage.
+pub type Store = Arc<dyn Storage>;
+
+impl SledStore {
     /// Opens (or creates) the database in `dir`, quarantining it if it cannot be opened.
     pub fn open(dir: &Path) -> Result<(Store, OpenOutcome), StoreError> {
         let (db, outcome) = match open_db(dir) {
@@ -122,7 +185,7 @@ impl Store {
                 (db, OpenOutcome::Quarantined(aside))
             }
         };
-        let store = Store {
+        let store = SledStore {
             meshes: db.open_tree("meshes")?,
             mesh_meta: db.open_tree("mesh_meta")?,
             sets: db.open_tree("grasp_sets")?,
@@ -131,29 +194,31 @@ impl Store {
             results: db.open_tree("task_results")?,
             db,
         };
-        Ok((store, outcome))
+        Ok((Arc::new(store), outcome))
     }
+}
 
+impl Storage for SledStore {
     /// Makes every previous write durable.
-    pub fn flush(&self) -> Result<(), StoreError> {
+    fn flush(&self) -> Result<(), StoreError> {
         self.db.flush()?;
         Ok(())
     }
 
     /// Stores a canonical mesh (encoded `MeshBlob`).
-    pub fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
+    fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
         self.meshes.insert(hash.0, blob)?;
         Ok(())
     }
 
     /// Stores the listing facts of a mesh, unless it has them already (keeps `created_ms`).
-    pub fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
+    fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
         let _ = self.mesh_meta.compare_and_swap(hash.0, None::<&[u8]>, Some(encode(meta)))?;
         Ok(())
     }
 
     /// Every stored mesh with its listing facts (`None` for meshes stored without them).
-    pub fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
+    fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
         let mut out = Vec::new();
         for k in self.meshes.iter().keys() {
             let k = k?;
@@ -172,17 +237,17 @@ impl Store {
     }
 
     /// Whether a mesh is stored.
-    pub fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
+    fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
         Ok(self.meshes.contains_key(hash.0)?)
     }
 
     /// The encoded `MeshBlob` of `hash`.
-    pub fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError> {
+    fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError> {
         Ok(self.meshes.get(hash.0)?.map(|v| v.to_vec()))
     }
 
     /// Stores a finished grasp set (encoded `GraspSet`).
-    pub fn put_grasp_set(
+    fn put_grasp_set(
         &self,
         mesh: &MeshHash,
         params: &ParamsHash,
@@ -197,7 +262,7 @@ impl Store {
     }
 
     /// The encoded `GraspSet` for (mesh, params).
-    pub fn get_grasp_set(
+    fn get_grasp_set(
         &self,
         mesh: &MeshHash,
         params: &ParamsHash,
@@ -206,7 +271,7 @@ impl Store {
     }
 
     /// The grasp sets cached for `mesh`.
-    pub fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError> {
+    fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError> {
         let mut out = Vec::new();
         for kv in self.set_meta.scan_prefix(mesh.0) {
             let (k, v) = kv?;
@@ -222,13 +287,13 @@ impl Store {
     }
 
     /// Writes a job record.
-    pub fn put_job(&self, job: &JobRecord) -> Result<(), StoreError> {
+    fn put_job(&self, job: &JobRecord) -> Result<(), StoreError> {
         self.jobs.insert(job.id.as_str().as_bytes(), encode(job))?;
         Ok(())
     }
 
     /// Every job record.
-    pub fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
+    fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
         let mut out = Vec::new();
         for kv in self.jobs.iter() {
             let (k, v) = kv?;
@@ -242,13 +307,13 @@ impl Store {
     }
 
     /// Stores the encoded result of `task`.
-    pub fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
+    fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
         self.results.insert(result_key(task), output)?;
         Ok(())
     }
 
     /// Every stored result of `job`, as `(task, encoded output)`.
-    pub fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
+    fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
         let mut prefix = job.as_str().as_bytes().to_vec();
         prefix.push(0);
         let mut out = Vec::new();
@@ -262,7 +327,7 @@ impl Store {
     }
 
     /// Drops the task results of a finished job (its grasp set is stored).
-    pub fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
+    fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
         let mut prefix = job.as_str().as_bytes().to_vec();
         prefix.push(0);
         let keys: Vec<_> = self.results.scan_prefix(&prefix).keys().collect::<Result<_, _>>()?;
@@ -273,7 +338,7 @@ impl Store {
     }
 
     /// A persistent counter, incremented and flushed: the coordinator's epoch.
-    pub fn next_epoch(&self) -> Result<u32, StoreError> {
+    fn next_epoch(&self) -> Result<u32, StoreError> {
         let old = self
             .db
             .get("epoch")?
