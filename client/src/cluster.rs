@@ -95,6 +95,7 @@ pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
                     &job,
                     &mesh_hash,
                     &params_hash,
+                    &warnings,
                     args.out.as_deref(),
                     args.compact,
                 )
@@ -154,12 +155,14 @@ async fn status(session: &Session, keys: &KeySpace, job: &JobId) -> Result<JobSt
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 async fn wait_for(
     session: &Session,
     keys: &KeySpace,
     job: &JobId,
     mesh: &MeshHash,
     params: &ParamsHash,
+    shown: &[String],
     out: Option<&Path>,
     compact: bool,
 ) -> CmdResult {
@@ -217,6 +220,10 @@ async fn wait_for(
         set.grasps.len(),
         set.stable_poses.len()
     );
+    // Planning warnings (the loader's were shown at acceptance).
+    for w in set.mesh.warnings.iter().filter(|w| !shown.contains(w)) {
+        eprintln!("warning: {w}");
+    }
     write_set(&set, out, compact)
 }
 

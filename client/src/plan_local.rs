@@ -108,6 +108,7 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     for w in &loaded.report.warnings {
         tracing::warn!("{w}");
     }
+    let shown = loaded.report.warnings.clone();
     let prepared = PreparedMesh::new(loaded).map_err(|e| Failure::Refused(e.into()))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
@@ -138,6 +139,10 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     }
     set.timings_ms.total = ms(start, end);
     write_set(&set, args.out.as_deref(), args.compact)?;
+    // Planning warnings (the loader's were shown above).
+    for w in set.mesh.warnings.iter().filter(|w| !shown.contains(w)) {
+        tracing::warn!("{w}");
+    }
     let t = &set.timings_ms;
     eprintln!(
         "{} grasps, {} stable poses for mesh {} ({} faces) in {:.0} ms (prepare {:.0}, sample {:.0}, collide {:.0}, robust {:.0})",

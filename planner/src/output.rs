@@ -49,7 +49,8 @@ pub struct MeshInfo {
     pub com_source: String,
     /// Axis-aligned bounds `[min, max]`.
     pub bounds: [[f64; 3]; 2],
-    /// Loader warnings.
+    /// Loader warnings, and a planning one when the part is larger than the gripper opening
+    /// in every direction and no grasp has positive quality.
     pub warnings: Vec<String>,
 }
 

@@ -178,3 +178,17 @@ fn dnaas_meshes_respect_the_statistical_oracles() {
         );
     }
 }
+
+#[test]
+fn a_part_larger_than_the_opening_gets_a_warning_and_a_small_one_none() {
+    let params = PlanParams { grasps: 10, ..PlanParams::default() };
+    let big = run(&prepared(cuboid(0.2, 0.2, 0.2)), &params, Chunking::default(), 2);
+    assert!(big.grasps.iter().all(|g| g.quality.mean <= 0.0), "a 20 cm cube is graspable?");
+    assert!(
+        big.mesh.warnings.iter().any(|w| w.contains("exceeds the gripper opening")),
+        "no size warning: {:?}",
+        big.mesh.warnings
+    );
+    let small = run(&prepared(cuboid(0.03, 0.045, 0.1)), &params, Chunking::default(), 2);
+    assert!(small.mesh.warnings.is_empty(), "{:?}", small.mesh.warnings);
+}

@@ -100,7 +100,7 @@ pub fn assemble(
             center_of_mass: prep.com,
             com_source: format!("{:?}", prep.com_source),
             bounds: mesh.bounds,
-            warnings: mesh.warnings.clone(),
+            warnings: plan_warnings(mesh, params, &grasps),
         },
         params: params.clone(),
         params_hash: params_hash(params),
@@ -108,4 +108,22 @@ pub fn assemble(
         grasps,
         timings_ms: Timings::default(),
     }
+}
+
+/// The loader's warnings, plus one when no grasp is usable because the part is larger than
+/// the gripper opening in every direction (a mm file read as metres, or the wrong gripper).
+fn plan_warnings(mesh: &MeshSummary, params: &PlanParams, grasps: &[GraspOut]) -> Vec<String> {
+    let mut w = mesh.warnings.clone();
+    let [lo, hi] = mesh.bounds;
+    let smallest = (0..3).map(|i| hi[i] - lo[i]).fold(f64::INFINITY, f64::min);
+    let opening = params.gripper.width;
+    if smallest > opening && grasps.iter().all(|g| g.quality.mean <= 0.0) {
+        w.push(format!(
+            "no grasp with positive quality: the part's smallest extent ({:.1} mm) exceeds the \
+             gripper opening ({:.1} mm)",
+            smallest * 1e3,
+            opening * 1e3
+        ));
+    }
+    w
 }
