@@ -3,9 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use planner::gripper::GripperParams;
 use planner::mesh::Units;
-use planner::params::{Metric, PlanParams, Profile};
+use planner::params::{GripperOverrides, Metric, ParamOverrides, PlanParams, Profile};
 
 /// Robust parallel-jaw grasp planning on triangle meshes.
 #[derive(Debug, Parser)]
@@ -221,31 +220,30 @@ fn parse_com(s: &str) -> Result<[f64; 3], String> {
 impl ParamArgs {
     /// The effective parameters (defaults for every flag not given).
     pub(crate) fn to_params(&self) -> PlanParams {
-        let d = PlanParams::default();
-        let g = GripperParams::default();
-        PlanParams {
-            profile: match self.profile {
+        ParamOverrides {
+            profile: Some(match self.profile {
                 ProfileArg::Dnaas => Profile::Dnaas,
                 ProfileArg::Default => Profile::Default,
-            },
-            seed: self.seed,
-            units: self.units.into(),
-            gripper: GripperParams {
-                width: self.gripper_width.unwrap_or(g.width),
-                finger_length: self.finger_length.unwrap_or(g.finger_length),
-                fingertip_thickness: self.fingertip_thickness.unwrap_or(g.fingertip_thickness),
-                fingertip_width: self.fingertip_width.unwrap_or(g.fingertip_width),
-                offset: self.gripper_offset.unwrap_or(g.offset),
-            },
-            friction: self.friction.unwrap_or(d.friction),
-            metric: match self.metric {
-                Some(MetricArg::ForceClosure) => Metric::ForceClosure,
-                Some(MetricArg::Epsilon) | None => Metric::Epsilon,
-            },
-            grasps: self.grasps.unwrap_or(d.grasps),
-            samples: self.samples.unwrap_or(d.samples),
+            }),
+            seed: Some(self.seed),
+            units: Some(self.units.into()),
+            gripper: Some(GripperOverrides {
+                width: self.gripper_width,
+                finger_length: self.finger_length,
+                fingertip_thickness: self.fingertip_thickness,
+                fingertip_width: self.fingertip_width,
+                offset: self.gripper_offset,
+            }),
+            friction: self.friction,
+            metric: self.metric.map(|m| match m {
+                MetricArg::ForceClosure => Metric::ForceClosure,
+                MetricArg::Epsilon => Metric::Epsilon,
+            }),
+            grasps: self.grasps,
+            samples: self.samples,
             com: self.com,
         }
+        .apply()
     }
 }
 

@@ -71,6 +71,80 @@ impl Default for PlanParams {
     }
 }
 
+/// Parameters as a user gives them: every field optional, a missing one takes the default
+/// of [`PlanParams`]. The client's flags and the HTTP params object both map through it, so
+/// they cannot disagree; unknown fields are refused when deserialised.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamOverrides {
+    /// Algorithm profile.
+    pub profile: Option<Profile>,
+    /// Request seed.
+    pub seed: Option<u64>,
+    /// Units of the mesh file.
+    pub units: Option<Units>,
+    /// Gripper dimensions.
+    pub gripper: Option<GripperOverrides>,
+    /// Coulomb friction coefficient.
+    pub friction: Option<f64>,
+    /// Quality metric.
+    pub metric: Option<Metric>,
+    /// Target grasp count.
+    pub grasps: Option<usize>,
+    /// Monte-Carlo cap per grasp.
+    pub samples: Option<usize>,
+    /// Centre of mass override, m.
+    pub com: Option<[f64; 3]>,
+}
+
+/// Gripper dimensions as a user gives them (metres), every field optional.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperOverrides {
+    /// Maximum opening.
+    pub width: Option<f64>,
+    /// Finger length.
+    pub finger_length: Option<f64>,
+    /// Fingertip thickness along the closing axis.
+    pub fingertip_thickness: Option<f64>,
+    /// Fingertip width across the closing axis.
+    pub fingertip_width: Option<f64>,
+    /// How far the fingertips reach past the grasp axis.
+    pub offset: Option<f64>,
+}
+
+impl GripperOverrides {
+    /// The effective gripper (defaults for every missing field).
+    pub fn apply(self) -> GripperParams {
+        let g = GripperParams::default();
+        GripperParams {
+            width: self.width.unwrap_or(g.width),
+            finger_length: self.finger_length.unwrap_or(g.finger_length),
+            fingertip_thickness: self.fingertip_thickness.unwrap_or(g.fingertip_thickness),
+            fingertip_width: self.fingertip_width.unwrap_or(g.fingertip_width),
+            offset: self.offset.unwrap_or(g.offset),
+        }
+    }
+}
+
+impl ParamOverrides {
+    /// The effective parameters (not yet validated: see [`PlanParams::validate`]).
+    pub fn apply(&self) -> PlanParams {
+        let d = PlanParams::default();
+        PlanParams {
+            profile: self.profile.unwrap_or(d.profile),
+            seed: self.seed.unwrap_or(d.seed),
+            units: self.units.unwrap_or(d.units),
+            gripper: self.gripper.unwrap_or_default().apply(),
+            friction: self.friction.unwrap_or(d.friction),
+            metric: self.metric.unwrap_or(d.metric),
+            grasps: self.grasps.unwrap_or(d.grasps),
+            samples: self.samples.unwrap_or(d.samples),
+            com: self.com,
+        }
+    }
+}
+
 /// A parameter outside its documented range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {

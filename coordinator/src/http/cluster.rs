@@ -10,9 +10,9 @@ use planner::params::PlanParams;
 use protocol::msg::Refusal;
 use serde::Serialize;
 
-use crate::http::params::GripperJson;
 use crate::http::{ApiError, AppState};
 use crate::ops;
+use planner::params::GripperOverrides;
 
 #[derive(Serialize)]
 struct WorkerJson {
@@ -43,10 +43,10 @@ pub(crate) async fn workers(State(st): State<AppState>) -> Result<Response, ApiE
 /// `GET /api/v1/gripper?width=..&finger_length=..&fingertip_thickness=..&fingertip_width=..
 /// &offset=..`: the gripper geometry as OBJ, in the grasp frame.
 pub(crate) async fn gripper(
-    query: Result<Query<GripperJson>, QueryRejection>,
+    query: Result<Query<GripperOverrides>, QueryRejection>,
 ) -> Result<Response, ApiError> {
     let Query(g) = query.map_err(|e| ApiError::BadRequest(e.body_text()))?;
-    let params = PlanParams { gripper: g.to_gripper(), ..PlanParams::default() };
+    let params = PlanParams { gripper: g.apply(), ..PlanParams::default() };
     params
         .validate()
         .map_err(|e| ApiError::Refused(ops::refused(Refusal::InvalidParams, e.to_string())))?;

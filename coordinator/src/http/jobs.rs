@@ -14,9 +14,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::http::body::read_body;
 use crate::http::meshes::{immutable_json, parse_mesh};
-use crate::http::params::{ParamsJson, from_json};
+use crate::http::params::from_json;
 use crate::http::{ApiError, AppState};
 use crate::ops;
+use planner::params::ParamOverrides;
 
 /// Largest accepted job request body (it holds a hash and a few numbers).
 const MAX_JOB_BODY: usize = 64 << 10;
@@ -70,7 +71,7 @@ impl From<&JobStatus> for StatusJson {
 struct JobRequest {
     mesh_hash: String,
     #[serde(default)]
-    params: ParamsJson,
+    params: ParamOverrides,
 }
 
 #[derive(Serialize)]
@@ -101,7 +102,7 @@ pub(crate) async fn create(
     let bytes = read_body(&headers, body, MAX_JOB_BODY, st.body_idle, st.body_timeout).await?;
     let req: JobRequest = from_json(&bytes).map_err(ApiError::BadRequest)?;
     let mesh = parse_mesh(&req.mesh_hash)?;
-    let params = req.params.to_params();
+    let params = req.params.apply();
     let sub = Submission::Plan(SubmitRequest { mesh: MeshSource::Hash(mesh), params });
     match ops::submit(&st.ctx, sub).await {
         SubmitReply::Accepted { job, mesh_hash, params_hash, warnings } => {
