@@ -172,10 +172,21 @@ fn main() -> Result<()> {
             stages: t,
         });
     }
-    let header = ["object", "profile", "faces", "grasps", "poses", "load ms", "prepare ms"];
-    let header =
-        [&header[..], &["sample ms", "collide ms", "robust ms", "plan ms", "load + plan ms"]]
-            .concat();
+    const HEADER: [&str; 12] = [
+        "object",
+        "profile",
+        "faces",
+        "grasps",
+        "poses",
+        "load ms",
+        "prepare ms",
+        "sample ms",
+        "collide ms",
+        "robust ms",
+        "plan ms",
+        "load + plan ms",
+    ];
+    let header = HEADER;
     println!("| {} |", header.join(" | "));
     println!("|---|---|{}", "---:|".repeat(header.len() - 2));
     for r in &rows {
