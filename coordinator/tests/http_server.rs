@@ -1,7 +1,8 @@
 //! The HTTP server on a real loopback socket (ephemeral port): a job through upload, submit
 //! and its server-sent events, a grasp set equal to the in-process plan's; transport limits
-//! (a slow-loris client is cut off at the header timeout, the connection cap holds further
-//! clients until a slot frees); graceful shutdown; and the latency of cached reads (printed,
+//! (a slow-loris client is cut off at the header timeout; at the connection cap the oldest
+//! idle connection makes room, and only when every connection is busy do further clients
+//! wait; 300 slow sockets do not delay a normal request); graceful shutdown; and the latency of cached reads (printed,
 //! not asserted).
 
 mod common;
@@ -281,16 +282,43 @@ async fn stalled_upload_body_times_out_with_408() {
     svc.stop().await;
 }
 
-/// With a cap of 2, a third client is not served until one of the two disconnects.
+/// An open event stream of `job` on its own connection (the connection stays busy).
+async fn open_stream(addr: SocketAddr, job: &str) -> (SendRequest<Full<Bytes>>, hyper::body::Incoming) {
+    let mut c = connect(addr).await;
+    c.ready().await.unwrap();
+    let resp =
+        c.send_request(request("GET", &format!("/api/v1/jobs/{job}/events"), "")).await.unwrap();
+    assert_eq!(resp.status(), 200);
+    let mut body = resp.into_body();
+    let first = tokio::time::timeout(Duration::from_secs(5), body.frame()).await.unwrap();
+    assert!(first.is_some(), "the stream ended at once");
+    (c, body)
+}
+
+/// A queued job (no workers: its event stream stays open).
+async fn queued_job(c: &mut SendRequest<Full<Bytes>>) -> String {
+    let (status, body) = send(c, "POST", "/api/v1/meshes", common::box_obj()).await;
+    assert_eq!(status, 201);
+    let hash = json(&body)["mesh_hash"].as_str().unwrap().to_string();
+    let (status, body) =
+        send(c, "POST", "/api/v1/jobs", format!(r#"{{"mesh_hash": "{hash}"}}"#)).await;
+    assert_eq!(status, 202);
+    json(&body)["job_id"].as_str().unwrap().to_string()
+}
+
+/// With a cap of 2 and both connections busy (each holds an open event stream), a third
+/// client is not served until one of the two disconnects.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn connection_cap_holds_extra_clients_until_a_slot_frees() {
+async fn connection_cap_holds_extra_clients_while_every_connection_is_busy() {
     let svc = start(Opts::default()).await;
     let cfg = HttpConfig { max_connections: 2, ..HttpConfig::default() };
     let server = serve(&svc, cfg).await;
-    let mut a = connect(server.addr).await;
-    let mut b = connect(server.addr).await;
-    assert_eq!(send(&mut a, "GET", "/api/v1/workers", "").await.0, 200);
-    assert_eq!(send(&mut b, "GET", "/api/v1/workers", "").await.0, 200);
+    let job = {
+        let mut setup = connect(server.addr).await;
+        queued_job(&mut setup).await
+    };
+    let (a, a_body) = open_stream(server.addr, &job).await;
+    let (b, b_body) = open_stream(server.addr, &job).await;
 
     let mut third = connect(server.addr).await;
     third.ready().await.unwrap();
@@ -298,13 +326,89 @@ async fn connection_cap_holds_extra_clients_until_a_slot_frees() {
     tokio::pin!(pending);
     let early = tokio::time::timeout(Duration::from_millis(700), &mut pending).await;
     assert!(early.is_err(), "a third connection was served over the cap of 2");
-    drop(a); // frees a slot
+    drop((a, a_body)); // frees a slot
     let resp = tokio::time::timeout(Duration::from_secs(5), pending)
         .await
         .expect("the third client was not served after a slot freed")
         .unwrap();
     assert_eq!(resp.status(), 200);
-    drop(b);
+    drop((b, b_body));
+    let _ = server.stop.send(());
+    tokio::time::timeout(Duration::from_secs(10), server.task).await.unwrap().unwrap().unwrap();
+    svc.stop().await;
+}
+
+/// With a cap of 2 and both connections idle (keep-alive, no request in flight), a third
+/// client is served at once and the connection idle the longest is closed to make room.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn at_the_cap_the_oldest_idle_connection_makes_room() {
+    let svc = start(Opts::default()).await;
+    let cfg = HttpConfig { max_connections: 2, ..HttpConfig::default() };
+    let server = serve(&svc, cfg).await;
+    let mut a = connect(server.addr).await;
+    let mut b = connect(server.addr).await;
+    assert_eq!(send(&mut a, "GET", "/api/v1/workers", "").await.0, 200);
+    assert_eq!(send(&mut b, "GET", "/api/v1/workers", "").await.0, 200);
+    let mut third = connect(server.addr).await;
+    third.ready().await.unwrap();
+    let resp = tokio::time::timeout(
+        Duration::from_secs(1),
+        third.send_request(request("GET", "/api/v1/workers", "")),
+    )
+    .await
+    .expect("an idle connection held the third client off")
+    .unwrap();
+    assert_eq!(resp.status(), 200);
+    // `a` (idle the longest) was closed; `b` still works.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !a.is_closed() {
+        assert!(Instant::now() < deadline, "the oldest idle connection was not closed");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(!b.is_closed());
+    drop((b, third));
+    let _ = server.stop.send(());
+    tokio::time::timeout(Duration::from_secs(10), server.task).await.unwrap().unwrap().unwrap();
+    svc.stop().await;
+}
+
+/// 300 slow-loris sockets (each sent half a request head and stalls), more than the
+/// default cap of 256, do not delay a normal request past a second, and the cap holds: the
+/// server closes the oldest of them rather than serving more than 256 connections.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_normal_request_is_answered_within_a_second_during_a_300_socket_slow_loris() {
+    let svc = start(Opts::default()).await;
+    let cfg = HttpConfig::default();
+    let cap = cfg.max_connections;
+    let server = serve(&svc, cfg).await;
+    let mut slow = Vec::new();
+    for _ in 0..300 {
+        let mut s = TcpStream::connect(server.addr).await.unwrap();
+        s.write_all(b"GET /api/v1/workers HTTP/1.1\r\nHost: localhost\r\nX-Slow: ").await.unwrap();
+        slow.push(s);
+    }
+    let t = Instant::now();
+    let mut c = connect(server.addr).await;
+    let (status, _) = send(&mut c, "GET", "/api/v1/workers", "").await;
+    let took = t.elapsed();
+    println!("a normal request during a 300-socket slow loris took {took:?}");
+    assert_eq!(status, 200);
+    assert!(took < Duration::from_secs(1), "a normal request waited {took:?}");
+
+    // At least 300 + 1 - cap slow sockets were closed by the server, well before the 10 s
+    // header timeout.
+    let mut closed = 0;
+    for s in &mut slow {
+        let mut buf = [0u8; 256];
+        // EOF, or a reset (the server dropped unread bytes of the half-sent head).
+        match tokio::time::timeout(Duration::from_millis(5), s.read(&mut buf)).await {
+            Ok(Ok(0)) | Ok(Err(_)) => closed += 1,
+            _ => {}
+        }
+    }
+    assert!(closed > 300 - cap, "only {closed} of 300 slow sockets were closed over a cap of {cap}");
+    drop(slow);
+    drop(c);
     let _ = server.stop.send(());
     tokio::time::timeout(Duration::from_secs(10), server.task).await.unwrap().unwrap().unwrap();
     svc.stop().await;

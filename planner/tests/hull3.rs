@@ -1,6 +1,9 @@
 //! Convex hull tests: analytic shapes (counts, volume, Euler) and property tests on random
 //! clouds, coplanar grids, duplicates and triangle soups.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use std::collections::BTreeMap;
 
 use planner::hull3::{Hull, HullError, convex_hull};
@@ -258,11 +261,7 @@ fn real_meshes_match_qhull_counts() {
         ("turbine_housing", 6192, 3098),
         ("vase", 2920, 1462),
     ];
-    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes"));
-    if !dir.exists() {
-        eprintln!("SKIP: ../shared/meshes absent");
-        return;
-    }
+    let Some(dir) = shared::shared_meshes("qhull counts") else { return };
     for (name, tris, verts) in QHULL {
         let pts = obj_vertices(&dir.join(format!("dnaas_{name}.obj"))).unwrap();
         let h = convex_hull(&pts).unwrap();

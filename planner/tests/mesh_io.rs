@@ -2,6 +2,9 @@
 //! load to the same canonical mesh and hash; writing the canonical mesh as OBJ and loading it
 //! again changes nothing; the hash is deterministic and pinned.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use planner::math::Point3;
 use planner::mesh::{LoadOptions, Mesh, MeshFormat, MeshHash, Units, detect_format, load};
 use planner::shapes::{cuboid, icosphere};
@@ -69,7 +72,6 @@ fn obj_and_both_stls_of_a_box_hash_the_same() {
 
 #[test]
 fn re_serialising_the_canonical_mesh_changes_nothing() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes/");
     let mut inputs: Vec<(String, Vec<u8>)> = vec![
         ("icosphere".into(), icosphere(0.05, 3).to_obj().into_bytes()),
         ("cuboid".into(), cuboid(0.02, 0.04, 0.1).to_obj().into_bytes()),
@@ -77,9 +79,8 @@ fn re_serialising_the_canonical_mesh_changes_nothing() {
     for name in
         ["dnaas_vase.obj", "dnaas_endstop_holder.obj", "dnaas_gearbox.obj", "trimesh_box.obj"]
     {
-        match std::fs::read(format!("{dir}{name}")) {
-            Ok(b) => inputs.push((name.into(), b)),
-            Err(_) => println!("SKIP: ../shared/meshes absent ({name})"),
+        if let Some(b) = shared::read_shared_mesh(name) {
+            inputs.push((name.into(), b));
         }
     }
     for (name, bytes) in inputs {

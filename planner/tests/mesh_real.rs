@@ -2,20 +2,15 @@
 //! vertex counts, closed or not, components, inward winding fixed, inconsistent winding
 //! fixed), plus the analytic oracles of `trimesh_box.obj` and `meshpy_tetrahedron.obj`.
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use planner::mass::{ComSource, mass_properties};
 use planner::math::{Mat3, Point3, Vec3};
 use planner::mesh::{LoadOptions, LoadedMesh, load};
 
-const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes/");
-
 fn read(name: &str) -> Option<Vec<u8>> {
-    match std::fs::read(format!("{DIR}{name}")) {
-        Ok(b) => Some(b),
-        Err(_) => {
-            println!("SKIP: ../shared/meshes absent ({name})");
-            None
-        }
-    }
+    shared::read_shared_mesh(name)
 }
 
 fn load_named(name: &str) -> Option<LoadedMesh> {

@@ -1,6 +1,9 @@
 //! End-to-end properties of the planning pipeline: determinism, chunking invariance, output
 //! invariants, and the DNaaS statistical oracles (reference §13.5).
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use planner::mesh::{LoadOptions, from_triangles, load};
 use planner::output::GraspSet;
 use planner::params::{Metric, PlanParams, Profile};
@@ -134,14 +137,7 @@ proptest! {
 }
 
 fn shared(name: &str) -> Option<Vec<u8>> {
-    let path = format!("{}/../../shared/meshes/{name}", env!("CARGO_MANIFEST_DIR"));
-    match std::fs::read(&path) {
-        Ok(b) => Some(b),
-        Err(_) => {
-            eprintln!("SKIP: ../shared/meshes absent ({path})");
-            None
-        }
-    }
+    shared::read_shared_mesh(name)
 }
 
 /// Reference §13.5: with DNaaS parameters every robust epsilon stays below the analytic

@@ -1,6 +1,9 @@
 //! Stable poses: the analytic oracles of reference §13.3 in both modes, pose-frame
 //! invariants, and the reproduction of the real DNaaS service's stored poses (§13.4).
 
+#[path = "support/shared.rs"]
+mod shared;
+
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -50,8 +53,9 @@ fn read_obj(path: &Path) -> Option<(Vec<Point3>, Vec<[u32; 3]>)> {
     Some((points, faces))
 }
 
+/// `shared/meshes/<rel>` (callers first pass the gate, [`shared::shared_meshes`]).
 fn shared(rel: &str) -> std::path::PathBuf {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/meshes")).join(rel)
+    shared::shared_dir().join("meshes").join(rel)
 }
 
 /// Every pose invariant: unit up = row 2, orthonormal rotation with det +1, translation puts
@@ -178,10 +182,10 @@ fn tetrahedra() {
         let set = poses_of(&t.vertices, Point3::origin(), mode, 0.01);
         assert_probs(&probs(&set), &[(4, 0.25)], 1e-12);
     }
-    let Some((pts, _)) = read_obj(&shared("meshpy_tetrahedron.obj")) else {
-        eprintln!("SKIP: ../shared/meshes absent");
+    if shared::shared_meshes("tetrahedra").is_none() {
         return;
-    };
+    }
+    let (pts, _) = read_obj(&shared("meshpy_tetrahedron.obj")).expect("meshpy_tetrahedron.obj");
     let com = Point3::new(0.0, 0.25, 0.25);
     for mode in BOTH {
         let set = poses_of(&pts, com, mode, 0.0);
@@ -439,10 +443,10 @@ fn dnaas_reference_poses_are_reproduced() {
         ("turbine_housing", 2e-3, 5e-3, 0),
         ("vase", f64::INFINITY, 0.3, 10),
     ];
-    if !shared("dnaas_reference").exists() {
-        eprintln!("SKIP: ../shared/meshes absent");
+    if shared::shared_meshes("dnaas reference poses").is_none() {
         return;
     }
+    assert!(shared("dnaas_reference").is_dir(), "shared/meshes/dnaas_reference is missing");
     eprintln!("| object | poses ref / ours / matched | max dp | max dz | TV | ref p | our p |");
     eprintln!("|---|---|---|---|---|---|---|");
     let mut failures = Vec::new();

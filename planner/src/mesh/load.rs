@@ -255,6 +255,11 @@ fn scale_warning(mesh: &Mesh) -> Option<String> {
     }
 }
 
+/// The `../shared` gate of the tests (one copy, shared with `planner/tests`).
+#[cfg(test)]
+#[path = "../../tests/support/shared.rs"]
+mod shared;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -273,11 +278,7 @@ mod tests {
     #[test]
     fn readme_topology_of_the_files_as_is() {
         for (name, pieces, dropped) in [("dnaas_gearbox.obj", 9, 16), ("dnaas_mount1.obj", 3, 4)] {
-            let path = format!("{}/../../shared/meshes/{name}", env!("CARGO_MANIFEST_DIR"));
-            let Ok(bytes) = std::fs::read(&path) else {
-                println!("SKIP: ../shared/meshes absent ({name})");
-                return;
-            };
+            let Some(bytes) = shared::read_shared_mesh(name) else { return };
             let raw = parse_obj(&bytes, 1.0, Limits::default()).unwrap();
             let (welded, tris) = weld(&raw.positions, &raw.triangles);
             let stats = edge_stats(&tris);
