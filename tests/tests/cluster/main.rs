@@ -373,3 +373,26 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
         }
     }
 }
+
+/// `dnaas list | head`, `dnaas workers | head`: stdout's reader is gone before the client
+/// writes; the client ends quietly (exit 0, nothing on stderr) instead of panicking.
+#[test]
+fn cluster_commands_into_a_closed_pipe_exit_quietly() {
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "0"]);
+    for cmd in ["list", "workers"] {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let child = std::process::Command::new(dnaas_tests::bin("dnaas"))
+            .args([cmd, "--connect", &c.endpoint()])
+            .stdin(std::process::Stdio::null())
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let o = wait_output(child, T, &format!("dnaas {cmd} | (closed)"));
+        assert!(!o.stderr.contains("panicked"), "{cmd}: {}", o.stderr);
+        assert_eq!(o.code(), 0, "{cmd}: {}", o.stderr);
+        assert!(o.stderr.trim().is_empty(), "{cmd}: {}", o.stderr);
+    }
+}
