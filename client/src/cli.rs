@@ -50,7 +50,7 @@ pub(crate) struct ClusterArgs {
 
 #[derive(Debug, Args)]
 pub(crate) struct SubmitArgs {
-    /// Mesh file (.obj, .stl), or `example:NAME`.
+    /// Mesh file (.obj, .stl), `-` for stdin, or `example:NAME` (at most 64 MiB).
     pub(crate) mesh: PathBuf,
     /// Wait for the grasp set and write it (else print the job id).
     #[arg(long)]
@@ -98,7 +98,8 @@ pub(crate) struct GraspsArgs {
 
 #[derive(Debug, Args)]
 pub(crate) struct PlanArgs {
-    /// Mesh file (.obj, .stl binary or ASCII), or `example:box|cylinder|sphere|tetrahedron`.
+    /// Mesh file (.obj, .stl binary or ASCII), `-` for stdin, or
+    /// `example:box|cylinder|sphere|tetrahedron` (at most 64 MiB).
     pub(crate) mesh: PathBuf,
     /// Plan in this process, without a cluster.
     #[arg(long)]
@@ -118,7 +119,7 @@ pub(crate) struct PlanArgs {
 
 #[derive(Debug, Args)]
 pub(crate) struct HashArgs {
-    /// Mesh file (.obj, .stl), or `example:NAME`.
+    /// Mesh file (.obj, .stl), `-` for stdin, or `example:NAME` (at most 64 MiB).
     pub(crate) mesh: PathBuf,
     /// Units of the file's coordinates (the hash is of the mesh in metres).
     #[arg(long, value_enum, default_value_t = UnitsArg::M)]
@@ -205,13 +206,15 @@ pub(crate) struct ParamArgs {
 fn parse_com(s: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 3 {
+        let s = planner::display::excerpt(s, 40);
         return Err(format!("expected X,Y,Z (three comma-separated numbers), got {s:?}"));
     }
     let mut out = [0.0; 3];
     for (o, p) in out.iter_mut().zip(parts) {
-        *o = p.parse::<f64>().map_err(|e| format!("{p:?} is not a number: {e}"))?;
+        let shown = || planner::display::excerpt(p, 40);
+        *o = p.parse::<f64>().map_err(|e| format!("{:?} is not a number: {e}", shown()))?;
         if !o.is_finite() {
-            return Err(format!("{p:?} is not finite"));
+            return Err(format!("{:?} is not finite", shown()));
         }
     }
     Ok(out)

@@ -20,7 +20,9 @@ use zenoh::Session;
 
 use crate::cli::{ClusterArgs, GraspsArgs, JobArgs, SubmitArgs};
 use crate::exit::{CmdResult, Failure};
-use crate::plan_local::{format_of, read_mesh_file, write_set};
+use crate::mesh_input::{format_of, max_bytes, read_mesh};
+use crate::out::note;
+use crate::plan_local::write_set;
 
 const RPC_TIMEOUT: Duration = Duration::from_secs(30);
 
@@ -52,15 +54,15 @@ fn rpc_err(e: rpc::RpcError) -> Failure {
 
 fn print_json(v: &impl serde::Serialize) -> CmdResult {
     let s = serde_json::to_string_pretty(v).context("cannot encode").map_err(Failure::Usage)?;
-    println!("{s}");
-    Ok(())
+    crate::out::stdout(s.as_bytes())
 }
 
 pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
     let params = args.params.to_params();
     params.validate().map_err(|e| Failure::Refused(e.into()))?;
-    let data = read_mesh_file(&args.mesh, &planner::mesh::Limits::default())?;
-    let obj = format_of(&args.mesh).is_some();
+    let data = read_mesh(&args.mesh, max_bytes())?;
+    // A declared format is checked here; the coordinator detects the rest itself.
+    let obj = format_of(&args.mesh, &data)? == Some(planner::mesh::MeshFormat::Obj);
     runtime()?.block_on(async {
         let (session, keys) = open(&args.cluster).await?;
         let sub = Submission::Plan(SubmitRequest { mesh: MeshSource::Bytes { data, obj }, params });
@@ -77,18 +79,17 @@ pub(crate) fn run_submit(args: &SubmitArgs) -> CmdResult {
                 return Err(Failure::Refused(msg));
             }
             SubmitReply::Cached { job, set } => {
-                eprintln!("cached: grasp set of job {job}");
+                note!("cached: grasp set of job {job}");
                 write_set(&set, args.out.as_deref(), args.compact)
             }
             SubmitReply::Accepted { job, mesh_hash, params_hash, warnings } => {
                 for w in &warnings {
-                    eprintln!("warning: {w}");
+                    note!("warning: {w}");
                 }
                 if !args.wait {
-                    println!("{job}");
-                    return Ok(());
+                    return crate::out::stdout(job.as_str().as_bytes());
                 }
-                eprintln!("job {job} accepted (mesh {mesh_hash})");
+                note!("job {job} accepted (mesh {mesh_hash})");
                 wait_for(
                     &session,
                     &keys,
@@ -191,7 +192,7 @@ async fn wait_for(
                 let st = match status(session, keys, job).await {
                     Ok(s) => s,
                     Err(Failure::Usage(e)) => {
-                        eprintln!("warning: {e:#} (retrying)");
+                        note!("warning: {e:#} (retrying)");
                         continue;
                     }
                     Err(e) => return Err(e),
@@ -214,7 +215,7 @@ async fn wait_for(
     }
     bars.finish();
     let set = fetch_set(session, keys, mesh, params).await?;
-    eprintln!(
+    note!(
         "job {job} done in {:.1} s: {} grasps, {} stable poses",
         started.elapsed().as_secs_f64(),
         set.grasps.len(),
@@ -222,7 +223,7 @@ async fn wait_for(
     );
     // Planning warnings (the loader's were shown at acceptance).
     for w in set.mesh.warnings.iter().filter(|w| !shown.contains(w)) {
-        eprintln!("warning: {w}");
+        note!("warning: {w}");
     }
     write_set(&set, out, compact)
 }
@@ -307,7 +308,7 @@ pub(crate) fn run_grasps(args: &GraspsArgs) -> CmdResult {
                 }
                 GraspsReply::List(l) => {
                     let v: Vec<_> = l.iter().map(|e| serde_json::json!({"params_hash": e.params_hash.as_str(), "job_id": e.job.as_str(), "created": e.created_ms})).collect();
-                    eprintln!("{} grasp sets are cached for this mesh: pick one with --params-hash", l.len());
+                    note!("{} grasp sets are cached for this mesh: pick one with --params-hash", l.len());
                     print_json(&v)
                 }
                 GraspsReply::Set(s) => write_set(&s, args.out.as_deref(), args.compact),

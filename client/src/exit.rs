@@ -7,6 +7,8 @@ pub(crate) enum Failure {
     Refused(anyhow::Error),
     /// Usage, file or connection error (exit 2).
     Usage(anyhow::Error),
+    /// Stdout was closed by its reader (`dnaas list | head`): stop quietly (exit 0).
+    StdoutClosed,
 }
 
 pub(crate) type CmdResult = Result<(), Failure>;

@@ -1,12 +1,15 @@
 //! `dnaas`: the command-line client of dnaas-rs.
 //!
-//! Exit codes: 0 ok; 1 the job failed or the input was refused; 2 usage or connection
-//! error. Results go to stdout (or `--out`); progress, logs and errors go to stderr.
+//! Exit codes: 0 ok (also when stdout's reader went away, as in `dnaas list | head`); 1 the
+//! job failed or the input was refused; 2 usage or connection error. Results go to stdout
+//! (or `--out`); progress, logs and errors go to stderr.
 
 mod cli;
 mod cluster;
 mod examples;
 mod exit;
+mod mesh_input;
+mod out;
 mod plan_local;
 
 use std::process::ExitCode;
@@ -39,12 +42,13 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Refused(e)) => {
-            eprintln!("error: {e:#}");
+            out::note!("error: {}", out::render(&e));
             ExitCode::from(1)
         }
         Err(Failure::Usage(e)) => {
-            eprintln!("error: {e:#}");
+            out::note!("error: {}", out::render(&e));
             ExitCode::from(2)
         }
+        Err(Failure::StdoutClosed) => ExitCode::SUCCESS,
     }
 }

@@ -1,66 +1,25 @@
-//! `dnaas plan --local` and `dnaas hash`: read a mesh file, load it with the planner, plan in
-//! process on a rayon pool, write the grasp set.
+//! `dnaas plan --local` and `dnaas hash`: read a mesh (see `mesh_input`), load it with the
+//! planner, plan in process on a rayon pool, write the grasp set.
 
-use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, anyhow};
-use planner::mesh::{Limits, LoadOptions, MeshFormat, load};
+use planner::mesh::{LoadOptions, load};
 use planner::pipeline::PreparedMesh;
 use planner::pipeline::local::{Chunking, StageDone, plan};
 
 use crate::cli::{HashArgs, PlanArgs};
 use crate::exit::{CmdResult, Failure};
-
-pub(crate) fn read_mesh_file(path: &Path, limits: &Limits) -> Result<Vec<u8>, Failure> {
-    if let Some(name) = path.to_str().and_then(|s| s.strip_prefix("example:")) {
-        return crate::examples::example(name).map(|m| m.to_obj().into_bytes()).ok_or_else(|| {
-            Failure::Usage(anyhow!(
-                "unknown example {name:?}: expected one of {}",
-                crate::examples::NAMES.join(", ")
-            ))
-        });
-    }
-    let meta = std::fs::metadata(path)
-        .with_context(|| format!("cannot read {}", path.display()))
-        .map_err(Failure::Usage)?;
-    if meta.len() > limits.max_bytes as u64 {
-        return Err(Failure::Refused(anyhow!(
-            "{} is {} bytes, over the limit of {} bytes",
-            path.display(),
-            meta.len(),
-            limits.max_bytes
-        )));
-    }
-    std::fs::read(path)
-        .with_context(|| format!("cannot read {}", path.display()))
-        .map_err(Failure::Usage)
-}
-
-pub(crate) fn format_of(path: &Path) -> Option<MeshFormat> {
-    if path.to_str().is_some_and(|s| s.starts_with("example:")) {
-        return Some(MeshFormat::Obj);
-    }
-    match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-        "obj" => Some(MeshFormat::Obj),
-        _ => None, // STL: binary or ASCII is detected from the bytes
-    }
-}
+use crate::mesh_input::{format_of, max_bytes, read_mesh};
+use crate::out::note;
 
 fn write_output(json: &[u8], out: Option<&Path>) -> CmdResult {
     match out {
         Some(p) => std::fs::write(p, json)
             .with_context(|| format!("cannot write {}", p.display()))
             .map_err(Failure::Usage),
-        None => {
-            let mut stdout = std::io::stdout().lock();
-            stdout
-                .write_all(json)
-                .and_then(|()| stdout.write_all(b"\n"))
-                .context("cannot write to stdout")
-                .map_err(Failure::Usage)
-        }
+        None => crate::out::stdout(json),
     }
 }
 
@@ -77,17 +36,16 @@ pub(crate) fn write_set(
 }
 
 pub(crate) fn run_hash(args: &HashArgs) -> CmdResult {
+    let bytes = read_mesh(&args.mesh, max_bytes())?;
     let opts = LoadOptions {
-        format: format_of(&args.mesh),
+        format: format_of(&args.mesh, &bytes)?,
         units: args.units.into(),
         ..Default::default()
     };
-    let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
     let loaded = load(&bytes, &opts)
         .with_context(|| format!("{} was refused", args.mesh.display()))
         .map_err(Failure::Refused)?;
-    println!("{}", loaded.mesh.hash());
-    Ok(())
+    crate::out::stdout(loaded.mesh.hash().to_string().as_bytes())
 }
 
 pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
@@ -99,9 +57,12 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     let params = args.params.to_params();
     params.validate().map_err(|e| Failure::Refused(e.into()))?;
     let start = Instant::now();
-    let opts =
-        LoadOptions { format: format_of(&args.mesh), units: params.units, ..Default::default() };
-    let bytes = read_mesh_file(&args.mesh, &opts.limits)?;
+    let bytes = read_mesh(&args.mesh, max_bytes())?;
+    let opts = LoadOptions {
+        format: format_of(&args.mesh, &bytes)?,
+        units: params.units,
+        ..Default::default()
+    };
     let loaded = load(&bytes, &opts)
         .with_context(|| format!("{} was refused", args.mesh.display()))
         .map_err(Failure::Refused)?;
@@ -144,7 +105,7 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
         tracing::warn!("{w}");
     }
     let t = &set.timings_ms;
-    eprintln!(
+    note!(
         "{} grasps, {} stable poses for mesh {} ({} faces) in {:.0} ms (prepare {:.0}, sample {:.0}, collide {:.0}, robust {:.0})",
         set.grasps.len(),
         set.stable_poses.len(),

@@ -24,10 +24,12 @@
 //! - [`pipeline`]: the chunkable stages, their merges, and in-process planning.
 //! - [`output`]: the grasp set.
 //! - [`shapes`]: generated boxes, tetrahedra, icospheres, cylinders; subdivision.
+//! - [`display`]: compact numbers and bounded excerpts for messages.
 #![warn(missing_docs)]
 
 pub mod collision;
 pub mod contacts;
+pub mod display;
 pub mod grasp;
 pub mod gripper;
 pub mod hull3;

@@ -149,7 +149,7 @@ impl ParamOverrides {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
     /// A numeric parameter is NaN, infinite or outside its range.
-    #[error("{name} = {value} is out of range: expected {range}")]
+    #[error("{name} = {} is out of range: expected {range}", crate::display::Num(*.value))]
     OutOfRange {
         /// Parameter name as on the command line.
         name: &'static str,

@@ -11,7 +11,9 @@ pub struct HttpConfig {
     pub addr: SocketAddr,
     /// Largest accepted upload body, bytes (default 64 MiB, the planner's file limit).
     pub max_upload_bytes: usize,
-    /// Connections served at once; more wait in the listen backlog (default 256).
+    /// Connections open at once (default 256). At the cap a new connection closes the one
+    /// idle the longest (no request in flight); only when every one is busy do more wait in
+    /// the listen backlog.
     pub max_connections: usize,
     /// A request's headers must arrive within this (default 10 s); also the idle limit of
     /// a keep-alive connection and of a stalled body.

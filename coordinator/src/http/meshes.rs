@@ -7,7 +7,8 @@ use axum::extract::rejection::QueryRejection;
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use planner::mesh::{Limits, LoadOptions, MeshFormat, MeshHash, Units};
+use planner::display::excerpt;
+use planner::mesh::{Declared, HintStyle, Limits, LoadOptions, MeshError, MeshHash, Units};
 use protocol::ParamsHash;
 use protocol::msg::Refusal;
 use serde::{Deserialize, Serialize};
@@ -19,13 +20,14 @@ use crate::ops;
 /// Parses a mesh hash path segment.
 pub(crate) fn parse_mesh(s: &str) -> Result<MeshHash, ApiError> {
     s.parse().map_err(|_| {
+        let s = excerpt(s, 80);
         ApiError::BadRequest(format!("{s:?} is not a mesh hash (64 lowercase hex digits)"))
     })
 }
 
 fn parse_params_hash(s: &str) -> Result<ParamsHash, ApiError> {
     ParamsHash::new(s.to_string())
-        .map_err(|e| ApiError::BadRequest(format!("{s:?} is not a params hash: {e}")))
+        .map_err(|e| ApiError::BadRequest(format!("{:?} is not a params hash: {e}", excerpt(s, 80))))
 }
 
 /// A JSON body with a long cache lifetime (content addressed by the hashes in its URL).
@@ -67,14 +69,15 @@ pub(crate) async fn upload(
     headers: HeaderMap,
     body: Body,
 ) -> Result<Response, ApiError> {
-    let Query(q) = query.map_err(|e| ApiError::BadRequest(e.body_text()))?;
-    let format = match q.format.as_deref() {
+    let Query(q) = query.map_err(|e| ApiError::BadRequest(excerpt(&e.body_text(), 240)))?;
+    let declared = match q.format.as_deref() {
         None => None,
-        Some("obj") => Some(MeshFormat::Obj),
-        Some("stl") => None,
+        Some("obj") => Some(Declared::Obj),
+        Some("stl") => Some(Declared::Stl),
         Some(other) => {
             return Err(ApiError::BadRequest(format!(
-                "format {other:?} is not one of \"obj\", \"stl\""
+                "format {:?} is not one of \"obj\", \"stl\"",
+                excerpt(other, 40)
             )));
         }
     };
@@ -86,8 +89,21 @@ pub(crate) async fn upload(
             "the body is empty: send the mesh file (OBJ or STL) as the request body",
         )));
     }
+    // A declared format must match the body (`format=stl` with an OBJ body is refused).
+    let format = match declared.map(|d| d.resolve(&bytes)).transpose() {
+        Ok(f) => f,
+        Err(e @ MeshError::FormatMismatch { .. }) => {
+            let name = q.format.as_deref().unwrap_or_default();
+            return Err(ApiError::Refused(ops::refused(
+                Refusal::InvalidMesh,
+                format!("format={name} does not match the body: {e}"),
+            )));
+        }
+        Err(e) => return Err(ApiError::Refused(ops::refused(Refusal::InvalidMesh, e.to_string()))),
+    };
     let limits = Limits { max_bytes: st.max_upload_bytes, ..Limits::default() };
-    let opts = LoadOptions { format, units: q.units.unwrap_or_default(), limits };
+    let units = q.units.unwrap_or_default();
+    let opts = LoadOptions { format, units, limits, hints: HintStyle::Query };
     let s = ops::upload_mesh(&st.ctx, bytes, opts).await?;
     tracing::info!(mesh = %s.hash, faces = s.faces, "mesh uploaded");
     let location = format!("/api/v1/meshes/{}", s.hash);

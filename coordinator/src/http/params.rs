@@ -4,17 +4,21 @@
 //! `ParamOverrides`, which the client's flags map through too; and the JSON reader that
 //! names the path of a bad field.
 
+/// Longest message about a bad JSON body (it echoes field names and values).
+const MAX_MESSAGE_CHARS: usize = 240;
+
 /// Parses JSON naming the path of a bad or unknown field (`params.gripper: unknown field
-/// `x``).
+/// `x``), the message cut to 240 characters.
 pub(crate) fn from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
     let de = &mut serde_json::Deserializer::from_slice(bytes);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        if path == "." || path.is_empty() {
+        let msg = if path == "." || path.is_empty() {
             e.into_inner().to_string()
         } else {
             format!("{path}: {}", e.into_inner())
-        }
+        };
+        planner::display::excerpt(&msg, MAX_MESSAGE_CHARS)
     })
 }
 

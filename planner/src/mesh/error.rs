@@ -2,9 +2,13 @@
 //! was found ([`Location`]).
 //!
 //! Every class of bad input of DESIGN §7 has its own variant carrying the offending values,
-//! so callers can map them to a 4xx response with a precise message.
+//! so callers can map them to a 4xx response with a precise message. Numbers are written
+//! with [`Num`] (never 300 digits) and echoed input is cut to 40 characters.
 
 use std::fmt;
+
+use super::load::{Declared, MeshFormat};
+use crate::display::Num;
 
 /// Where in the input a problem was found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -128,7 +132,7 @@ pub enum MeshError {
         found: usize,
     },
     /// A NaN or infinite coordinate (also a literal that overflows `f64`, like `1e999`).
-    #[error("{at}: coordinate {value} is not finite")]
+    #[error("{at}: coordinate {} is not finite", Num(*.value))]
     NonFiniteCoordinate {
         /// Where.
         at: Location,
@@ -136,7 +140,7 @@ pub enum MeshError {
         value: f64,
     },
     /// A coordinate beyond [`Limits::max_abs_coordinate`](super::Limits) after unit scaling.
-    #[error("{at}: coordinate {value} m is beyond the limit of +-{limit} m")]
+    #[error("{at}: coordinate {} m is beyond the limit of +-{} m", Num(*.value), Num(*.limit))]
     CoordinateOutOfRange {
         /// Where.
         at: Location,
@@ -213,6 +217,15 @@ pub enum MeshError {
         /// What was wrong.
         detail: String,
     },
+    /// The caller declared one format (a file extension, an upload's `format`) and the
+    /// content is another.
+    #[error("declared {declared}, but the content is {}", found_words(.found))]
+    FormatMismatch {
+        /// What the caller said the file is.
+        declared: Declared,
+        /// What the bytes are.
+        found: MeshFormat,
+    },
     /// A bug: loading panicked. The panic was caught; the input is refused.
     #[error("internal error while loading the mesh: {detail}")]
     Internal {
@@ -224,10 +237,21 @@ pub enum MeshError {
 /// The second half of the [`MeshError::StlSize`] message.
 fn stl_declared(declared: &Option<u32>) -> String {
     match declared {
-        Some(n) => {
-            format!("its header declares {n} facets, which take {} bytes", 84 + 50 * *n as u64)
-        }
+        Some(n) => format!(
+            "its header declares {n} facets, which take {} bytes (a truncated or padded file, \
+             or not a mesh)",
+            84 + 50 * *n as u64
+        ),
         None => "shorter than the 84-byte header".to_string(),
+    }
+}
+
+/// What the content of a [`MeshError::FormatMismatch`] is, in words.
+fn found_words(found: &MeshFormat) -> &'static str {
+    match found {
+        MeshFormat::Obj => "text that is not an STL (an OBJ file?)",
+        MeshFormat::StlBinary => "a binary STL, not an OBJ file",
+        MeshFormat::StlAscii => "an ASCII STL, not an OBJ file",
     }
 }
 
@@ -236,9 +260,5 @@ const EXCERPT_CHARS: usize = 40;
 
 /// A short copy of `text` for an error message (at most 40 characters, `...` appended).
 pub(crate) fn excerpt(text: &str) -> String {
-    let mut out: String = text.chars().take(EXCERPT_CHARS).collect();
-    if text.chars().nth(EXCERPT_CHARS).is_some() {
-        out.push_str("...");
-    }
-    out
+    crate::display::excerpt(text, EXCERPT_CHARS)
 }

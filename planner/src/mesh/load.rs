@@ -10,6 +10,7 @@ use super::orient::orient;
 use super::parse_obj::parse_obj;
 use super::parse_stl::{binary_stl_facets, parse_stl_ascii, parse_stl_binary};
 use super::raw::{RawMesh, scale_coordinates};
+use super::text::as_text;
 use super::topology::{edge_stats, vertex_components};
 use super::weld::{drop_degenerate, renumber_by_first_use, weld};
 use super::{Limits, Mesh, MeshReport, Units};
@@ -27,6 +28,61 @@ pub enum MeshFormat {
     StlAscii,
 }
 
+/// What a caller says a file is (its extension, an upload's `format`), before looking at
+/// the bytes: [`Declared::resolve`] checks the claim against the content.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Declared {
+    /// Wavefront OBJ.
+    Obj,
+    /// STL, binary or ASCII.
+    Stl,
+}
+
+impl std::fmt::Display for Declared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Declared::Obj => "OBJ",
+            Declared::Stl => "STL",
+        })
+    }
+}
+
+impl Declared {
+    /// The format to read `bytes` with, or [`MeshError::FormatMismatch`] when the content
+    /// is plainly another format (a binary STL of the right size or an ASCII STL declared
+    /// OBJ; text that is not an ASCII STL declared STL). Binary content declared STL is read
+    /// as a binary STL, so a wrong size is reported as such.
+    pub fn resolve(self, bytes: &[u8]) -> Result<MeshFormat, MeshError> {
+        let found = detect_format(bytes);
+        match (self, found) {
+            (Declared::Obj, MeshFormat::Obj) => Ok(MeshFormat::Obj),
+            (Declared::Stl, MeshFormat::StlBinary | MeshFormat::StlAscii) => Ok(found),
+            (Declared::Stl, MeshFormat::Obj) if is_binary(bytes) => Ok(MeshFormat::StlBinary),
+            (declared, found) => Err(MeshError::FormatMismatch { declared, found }),
+        }
+    }
+}
+
+/// How warnings name the units setting, after the surface the mesh came through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HintStyle {
+    /// The command line (and the zenoh surface it uses): `--units mm`.
+    #[default]
+    Flags,
+    /// The HTTP API: the upload's `?units=mm`.
+    Query,
+}
+
+impl HintStyle {
+    /// How to set `units` on this surface.
+    fn units(self, units: Units) -> String {
+        match self {
+            HintStyle::Flags => format!("--units {}", units.name()),
+            HintStyle::Query => format!("?units={}", units.name()),
+        }
+    }
+}
+
 /// How to read a mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LoadOptions {
@@ -36,6 +92,8 @@ pub struct LoadOptions {
     pub units: Units,
     /// Input limits.
     pub limits: Limits,
+    /// How warnings name settings (`--units` on the command line, `?units=` over HTTP).
+    pub hints: HintStyle,
 }
 
 /// A loaded, repaired mesh and what was found and fixed on the way.
@@ -54,9 +112,13 @@ pub const MAX_PLAUSIBLE_DIAGONAL: f64 = 10.0;
 
 /// Guesses the format: binary STL when the size is exactly `84 + 50 n` for the facet count
 /// `n` in its header; ASCII STL when the text starts with `solid` and contains `facet`;
-/// otherwise OBJ.
+/// binary STL too when the content is not text and at least a header long (so a binary
+/// STL whose size disagrees with its facet count is reported as such); otherwise OBJ.
 pub fn detect_format(bytes: &[u8]) -> MeshFormat {
     if binary_stl_facets(bytes).is_some() {
+        return MeshFormat::StlBinary;
+    }
+    if bytes.len() >= super::parse_stl::STL_HEADER && is_binary(bytes) {
         return MeshFormat::StlBinary;
     }
     let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
@@ -68,6 +130,11 @@ pub fn detect_format(bytes: &[u8]) -> MeshFormat {
     } else {
         MeshFormat::Obj
     }
+}
+
+/// Whether `bytes` is not text (invalid UTF-8 or control bytes), as the text readers judge.
+fn is_binary(bytes: &[u8]) -> bool {
+    as_text(bytes).is_err()
 }
 
 /// Reads, validates and repairs a mesh file. Never panics: a panic inside is caught and
@@ -83,7 +150,7 @@ pub fn load(bytes: &[u8], opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
             MeshFormat::StlBinary => parse_stl_binary(bytes, scale, opts.limits)?,
             MeshFormat::StlAscii => parse_stl_ascii(bytes, scale, opts.limits)?,
         };
-        repair(raw)
+        repair(raw, opts)
     })
 }
 
@@ -122,7 +189,7 @@ pub fn from_triangles(
                 });
             }
         }
-        repair(RawMesh { positions, triangles: faces, warnings: Vec::new() })
+        repair(RawMesh { positions, triangles: faces, warnings: Vec::new() }, opts)
     })
 }
 
@@ -144,7 +211,7 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, MeshError>) -> Result<T, 
 }
 
 /// The shared repair path (see the module doc).
-fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
+fn repair(raw: RawMesh, opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
     let input_faces = raw.triangles.len();
     if input_faces == 0 {
         return Err(MeshError::NoFaces { vertices: raw.positions.len() });
@@ -220,7 +287,7 @@ fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
     if o.nesting_skipped {
         warnings.push("too many separate pieces to look for cavities: all wound outward".into());
     }
-    warnings.extend(scale_warning(&mesh));
+    warnings.extend(scale_warning(&mesh, opts.units, opts.hints));
 
     let report = MeshReport {
         closed,
@@ -237,22 +304,29 @@ fn repair(raw: RawMesh) -> Result<LoadedMesh, MeshError> {
 }
 
 /// A warning when the bounding box is implausibly small or large for a graspable object.
-fn scale_warning(mesh: &Mesh) -> Option<String> {
+/// It suggests the largest unit for a tiny mesh and the smallest for a huge one, never the
+/// unit the file was read in (then there is nothing to suggest but checking the file), in
+/// the words of the caller's surface (`hints`).
+fn scale_warning(mesh: &Mesh, units: Units, hints: HintStyle) -> Option<String> {
     let (lo, hi) = mesh.bounds()?;
     let d = (hi - lo).norm();
-    if d < MIN_PLAUSIBLE_DIAGONAL {
-        Some(format!(
-            "the mesh is tiny: its bounding-box diagonal is {d:.3e} m (under 1 mm); \
-             check --units (did you mean --units m?)"
-        ))
+    let (what, bound, better) = if d < MIN_PLAUSIBLE_DIAGONAL {
+        ("tiny", "under 1 mm", Units::M)
     } else if d > MAX_PLAUSIBLE_DIAGONAL {
-        Some(format!(
-            "the mesh is huge: its bounding-box diagonal is {d:.3e} m (over 10 m); \
-             did you mean --units mm?"
-        ))
+        ("huge", "over 10 m", Units::Mm)
     } else {
-        None
-    }
+        return None;
+    };
+    let advice = if better == units {
+        "check the file's scale".to_string()
+    } else {
+        format!("did you mean {}?", hints.units(better))
+    };
+    Some(format!(
+        "the mesh is {what}: its bounding-box diagonal is {d:.3e} m ({bound}) with the file \
+         read in {}; {advice}",
+        units.name()
+    ))
 }
 
 /// The `../shared` gate of the tests (one copy, shared with `planner/tests`).
@@ -301,7 +375,13 @@ mod tests {
         let mut bin = vec![b's'; 84 + 100];
         bin[80..84].copy_from_slice(&2u32.to_le_bytes());
         assert_eq!(detect_format(&bin), MeshFormat::StlBinary);
+        // One byte short of its declared size it is still binary (the NULs of its count),
+        // so the binary STL reader names the size mismatch.
         bin.pop();
-        assert_eq!(detect_format(&bin), MeshFormat::Obj);
+        assert_eq!(detect_format(&bin), MeshFormat::StlBinary);
+        // Text of any size, and binary shorter than a header, are OBJ (the text reader
+        // names what is wrong).
+        assert_eq!(detect_format(&[b's'; 183]), MeshFormat::Obj);
+        assert_eq!(detect_format(&[0u8; 83]), MeshFormat::Obj);
     }
 }

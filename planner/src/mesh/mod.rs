@@ -2,8 +2,9 @@
 //!
 //! Layout:
 //! - `types` (this file): [`Mesh`], [`MeshReport`], [`MeshHash`], [`Units`], [`Limits`].
-//! - `load`: [`load`], [`from_triangles`], [`LoadOptions`], [`MeshFormat`], [`LoadedMesh`];
-//!   the panic boundary and the repair path.
+//! - `load`: [`load`], [`from_triangles`], [`LoadOptions`], [`MeshFormat`], [`LoadedMesh`],
+//!   [`Declared`] (a format claim checked against the bytes), [`HintStyle`]; the panic
+//!   boundary and the repair path.
 //! - `error`: [`MeshError`] (one variant per class of bad input), [`Location`], [`IndexKind`].
 //! - `text`, `parse_obj`, `parse_stl`, `raw`: readers producing a raw triangle list.
 //! - `weld`: welding, degenerate faces, renumbering by first use.
@@ -28,8 +29,8 @@ mod write_obj;
 pub use error::{IndexKind, Location, MeshError};
 pub use hash::{MESH_HASH_DOMAIN, MeshHashParseError};
 pub use load::{
-    LoadOptions, LoadedMesh, MAX_PLAUSIBLE_DIAGONAL, MIN_PLAUSIBLE_DIAGONAL, MeshFormat,
-    detect_format, from_triangles, load,
+    Declared, HintStyle, LoadOptions, LoadedMesh, MAX_PLAUSIBLE_DIAGONAL, MIN_PLAUSIBLE_DIAGONAL,
+    MeshFormat, detect_format, from_triangles, load,
 };
 
 use crate::math::{Point3, Vec3};
@@ -89,6 +90,15 @@ pub enum Units {
 }
 
 impl Units {
+    /// The unit's symbol (`m`, `cm`, `mm`), as the `units` setting spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Units::M => "m",
+            Units::Cm => "cm",
+            Units::Mm => "mm",
+        }
+    }
+
     /// Factor that converts a coordinate in these units to metres.
     pub fn to_metres(self) -> f64 {
         match self {

@@ -1,4 +1,6 @@
-//! The planner's top-level error: everything that can refuse a request.
+//! The planner's top-level error: everything that can refuse a request. Each variant says
+//! its cause in its own message and does not expose it again as a `source`, so an error
+//! chain (`{:#}`) says the reason once.
 
 use crate::hull3::HullError;
 use crate::mesh::MeshError;
@@ -11,14 +13,38 @@ use crate::params::ParamError;
 pub enum PlanError {
     /// The mesh file was refused.
     #[error("invalid mesh: {0}")]
-    Mesh(#[from] MeshError),
+    Mesh(MeshError),
     /// A parameter is out of range.
     #[error("invalid parameter: {0}")]
-    Params(#[from] ParamError),
+    Params(ParamError),
     /// The mesh cannot be indexed.
     #[error("invalid mesh: {0}")]
-    Object(#[from] ObjectError),
+    Object(ObjectError),
     /// The mesh is flat or degenerate: it has no 3-D convex hull.
     #[error("invalid mesh: {0}")]
-    Hull(#[from] HullError),
+    Hull(HullError),
+}
+
+impl From<MeshError> for PlanError {
+    fn from(e: MeshError) -> Self {
+        PlanError::Mesh(e)
+    }
+}
+
+impl From<ParamError> for PlanError {
+    fn from(e: ParamError) -> Self {
+        PlanError::Params(e)
+    }
+}
+
+impl From<ObjectError> for PlanError {
+    fn from(e: ObjectError) -> Self {
+        PlanError::Object(e)
+    }
+}
+
+impl From<HullError> for PlanError {
+    fn from(e: HullError) -> Self {
+        PlanError::Hull(e)
+    }
 }

@@ -12,7 +12,7 @@
 use std::path::PathBuf;
 
 /// Whether an absent `../shared` fails the test.
-pub fn shared_required() -> bool {
+pub(crate) fn shared_required() -> bool {
     match std::env::var("DNAAS_REQUIRE_SHARED").as_deref() {
         Ok("1") | Ok("true") => true,
         Ok(_) => false,
@@ -21,7 +21,7 @@ pub fn shared_required() -> bool {
 }
 
 /// The `shared` directory (present or not).
-pub fn shared_dir() -> PathBuf {
+pub(crate) fn shared_dir() -> PathBuf {
     match std::env::var_os("DNAAS_SHARED_DIR") {
         Some(d) => PathBuf::from(d),
         None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared")),
@@ -30,7 +30,7 @@ pub fn shared_dir() -> PathBuf {
 
 /// `shared/meshes`, or `None` (after printing `SKIP: ...` for `test`) when it is absent
 /// and not required. Panics when it is absent and required.
-pub fn shared_meshes(test: &str) -> Option<PathBuf> {
+pub(crate) fn shared_meshes(test: &str) -> Option<PathBuf> {
     let dir = shared_dir().join("meshes");
     if dir.is_dir() {
         return Some(dir);
@@ -46,7 +46,7 @@ pub fn shared_meshes(test: &str) -> Option<PathBuf> {
 
 /// The bytes of `shared/meshes/<name>`: `None` when the directory is absent and not
 /// required (see [`shared_meshes`]). A file missing from a present directory panics.
-pub fn read_shared_mesh(name: &str) -> Option<Vec<u8>> {
+pub(crate) fn read_shared_mesh(name: &str) -> Option<Vec<u8>> {
     let path = shared_meshes(name)?.join(name);
     Some(std::fs::read(&path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display())))
 }
