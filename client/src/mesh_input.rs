@@ -46,7 +46,8 @@ pub(crate) fn read_mesh(path: &Path, limit: usize) -> Result<Vec<u8>, Failure> {
     if let Some(name) = path.to_str().and_then(|s| s.strip_prefix("example:")) {
         return crate::examples::example(name).map(|m| m.to_obj().into_bytes()).ok_or_else(|| {
             Failure::Usage(anyhow!(
-                "unknown example {name:?}: expected one of {}",
+                "unknown example {:?}: expected one of {}",
+                planner::display::excerpt(name, 40),
                 crate::examples::NAMES.join(", ")
             ))
         });

@@ -45,10 +45,12 @@ async fn unit_hints_name_the_query_parameter() {
     let r = svc.router();
     let huge = planner::shapes::cuboid(500.0, 500.0, 500.0).to_obj();
     let tiny = planner::shapes::cuboid(1e-5, 1e-5, 1e-5).to_obj();
+    // 50 m in millimetres: huge whatever the units.
+    let huge_mm = planner::shapes::cuboid(5e4, 5e4, 5e4).to_obj();
     for (uri, body) in [
         ("/api/v1/meshes", huge.clone()),
         ("/api/v1/meshes?units=m", tiny.clone()),
-        ("/api/v1/meshes?units=mm", huge.clone()),
+        ("/api/v1/meshes?units=mm", huge_mm),
     ] {
         let a = post(&r, uri, body).await;
         assert_eq!(a.status, 201, "{uri}: {}", a.text());
@@ -64,6 +66,9 @@ async fn unit_hints_name_the_query_parameter() {
         }
         if uri.ends_with("units=m") {
             assert!(!w.iter().any(|w| w.contains("units=m?")), "{uri}: {w:?}");
+        }
+        if uri.ends_with("units=mm") {
+            assert!(!w.iter().any(|w| w.contains("units=mm?")), "{uri}: {w:?}");
         }
         if uri == "/api/v1/meshes" {
             assert!(w.iter().any(|w| w.contains("?units=mm")), "{uri}: {w:?}");
