@@ -44,7 +44,7 @@ pub(crate) fn openapi() -> Value {
           "post": { "summary": "Upload a mesh file (OBJ or STL); stored by canonical hash",
             "parameters": [
               { "name": "format", "in": "query", "required": false,
-                "schema": { "enum": ["obj", "stl"] }, "description": "default: detected" },
+                "schema": { "enum": ["obj", "stl"] }, "description": "default: detected; one the body contradicts is refused (422)" },
               { "name": "units", "in": "query", "required": false,
                 "schema": { "enum": ["m", "cm", "mm"] }, "description": "units of the file" } ],
             "requestBody": { "required": true, "content": {
