@@ -1,32 +1,69 @@
 //! The engine thread: the only owner of the [`Engine`]. Requests arrive on a channel with a
-//! reply slot; each batch of events is applied, its persistence commands are written to the
-//! store and flushed once (group commit), and only then are its replies sent and its events
-//! published. So nothing is acknowledged before it is durable.
+//! typed reply slot; each batch of events is applied, its persistence commands are written
+//! to the store and flushed once (group commit), and only then are its replies sent and its
+//! events published. So nothing is acknowledged before it is durable.
+//!
+//! The storage-failure rule (ARCHITECTURE.md, "Storage faults"): when a write or the flush
+//! of a batch fails, nothing of the batch is answered or published, and the engine itself is
+//! dropped, because it is ahead of the disk. The thread is then *degraded*: it answers every
+//! request at once from the fault (a submission is refused `storage_full` or
+//! `storage_failed`, a claim waits and gets no lease, a renewal says every lease is lost, a
+//! result gets no reply so its worker retries, a status is read from the store). Every
+//! 500 ms it tries to recover exactly as a restart does: reopen the database, take a new
+//! epoch (a write and a flush: the probe), delete the records of the submissions it refused,
+//! and replay every unfinished job from the store into a new engine.
 //!
 //! It runs on its own OS thread (sled's flush blocks), never on a tokio worker.
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
-use protocol::msg::{GraspsReply, JobEvent};
-use protocol::{JobId, encode};
+use protocol::msg::{
+    ClaimReply, CompleteReply, CompleteRequest, GraspsReply, JobEvent, JobList, Refused,
+    RenewReply, RenewRequest, StatusReply, SubmitReply, TaskOutput, WorkerList,
+};
+use protocol::{JobId, WorkerId, decode, encode};
 use tokio::sync::{mpsc, oneshot};
 
-use crate::engine::{Command, Engine, Event, Reply, Token};
-use crate::store::Store;
+use crate::engine::{
+    Command, Engine, EngineConfig, Event, JobRecord, Reply, Token, status_of_record,
+};
+use crate::store::{Store, StoreError};
 
-/// A request to the engine, with the reply slot. The `Event`'s token is filled in here.
-pub(crate) struct Call {
-    pub(crate) make: Box<dyn FnOnce(Token) -> Event + Send>,
-    pub(crate) reply: oneshot::Sender<Reply>,
+/// How often a degraded engine thread tries to recover (ms).
+const RECOVER_EVERY_MS: u64 = 500;
+
+/// A request to the engine thread, with its typed reply slot.
+pub(crate) enum Request {
+    /// Queue a validated job.
+    Submit { record: Box<JobRecord>, reply: oneshot::Sender<SubmitReply> },
+    /// A worker asks for leases (long-poll until `wait_until`).
+    Claim {
+        worker: WorkerId,
+        slots: u32,
+        capacity: u32,
+        wait_until: u64,
+        reply: oneshot::Sender<ClaimReply>,
+    },
+    /// Lease heartbeat.
+    Renew { req: RenewRequest, reply: oneshot::Sender<RenewReply> },
+    /// A task result; replied only once it is durable.
+    Complete { req: Box<CompleteRequest>, reply: oneshot::Sender<CompleteReply> },
+    /// Cancel a job.
+    Cancel { job: JobId, reply: oneshot::Sender<StatusReply> },
+    /// A job's status.
+    Status { job: JobId, reply: oneshot::Sender<StatusReply> },
+    /// Recent jobs.
+    List { reply: oneshot::Sender<Result<JobList, Refused>> },
+    /// Known workers.
+    Workers { reply: oneshot::Sender<Result<WorkerList, Refused>> },
 }
 
 /// Inputs of the engine thread.
-#[allow(clippy::large_enum_variant)] // short-lived channel messages; boxing buys nothing
 pub(crate) enum Input {
     /// A request that expects a reply.
-    Call(Call),
-    /// A notification (worker up/down, recovery).
+    Call(Request),
+    /// A notification (worker up/down).
     Notify(Event),
     /// Stop after the current batch.
     Stop,
@@ -38,23 +75,62 @@ pub(crate) struct EngineHandle {
     tx: flume::Sender<Input>,
 }
 
-/// The engine thread is gone (shutting down).
+/// The engine thread is gone (the coordinator is shutting down).
 #[derive(Debug, thiserror::Error)]
 #[error("the coordinator is shutting down")]
 pub(crate) struct Gone;
 
 impl EngineHandle {
-    /// Sends a request and waits for its reply.
-    pub(crate) async fn call(
-        &self,
-        make: impl FnOnce(Token) -> Event + Send + 'static,
-    ) -> Result<Reply, Gone> {
+    async fn call<T>(&self, make: impl FnOnce(oneshot::Sender<T>) -> Request) -> Result<T, Gone> {
         let (tx, rx) = oneshot::channel();
-        self.tx
-            .send_async(Input::Call(Call { make: Box::new(make), reply: tx }))
-            .await
-            .map_err(|_| Gone)?;
+        self.tx.send_async(Input::Call(make(tx))).await.map_err(|_| Gone)?;
         rx.await.map_err(|_| Gone)
+    }
+
+    /// Queues a job.
+    pub(crate) async fn submit(&self, record: JobRecord) -> Result<SubmitReply, Gone> {
+        self.call(|reply| Request::Submit { record: Box::new(record), reply }).await
+    }
+
+    /// Asks for leases.
+    pub(crate) async fn claim(
+        &self,
+        worker: WorkerId,
+        slots: u32,
+        capacity: u32,
+        wait_until: u64,
+    ) -> Result<ClaimReply, Gone> {
+        self.call(|reply| Request::Claim { worker, slots, capacity, wait_until, reply }).await
+    }
+
+    /// Renews leases.
+    pub(crate) async fn renew(&self, req: RenewRequest) -> Result<RenewReply, Gone> {
+        self.call(|reply| Request::Renew { req, reply }).await
+    }
+
+    /// Delivers a result; the reply comes only once it is durable.
+    pub(crate) async fn complete(&self, req: CompleteRequest) -> Result<CompleteReply, Gone> {
+        self.call(|reply| Request::Complete { req: Box::new(req), reply }).await
+    }
+
+    /// Cancels a job.
+    pub(crate) async fn cancel(&self, job: JobId) -> Result<StatusReply, Gone> {
+        self.call(|reply| Request::Cancel { job, reply }).await
+    }
+
+    /// A job's status.
+    pub(crate) async fn status(&self, job: JobId) -> Result<StatusReply, Gone> {
+        self.call(|reply| Request::Status { job, reply }).await
+    }
+
+    /// Recent jobs.
+    pub(crate) async fn list(&self) -> Result<Result<JobList, Refused>, Gone> {
+        self.call(|reply| Request::List { reply }).await
+    }
+
+    /// Known workers.
+    pub(crate) async fn workers(&self) -> Result<Result<WorkerList, Refused>, Gone> {
+        self.call(|reply| Request::Workers { reply }).await
     }
 
     /// Sends a notification.
@@ -68,57 +144,458 @@ impl EngineHandle {
     }
 }
 
-/// Starts the engine thread. Publications go to `events`.
-pub(crate) fn spawn(
-    mut engine: Engine,
+/// Pending replies of one request kind, by token.
+struct Slots<T>(HashMap<Token, oneshot::Sender<T>>);
+
+impl<T> Slots<T> {
+    fn new() -> Self {
+        Slots(HashMap::new())
+    }
+
+    fn send(&mut self, token: Token, value: T) {
+        if let Some(tx) = self.0.remove(&token) {
+            let _ = tx.send(value);
+        }
+    }
+
+    fn drain(&mut self) -> impl Iterator<Item = oneshot::Sender<T>> + '_ {
+        self.0.drain().map(|(_, tx)| tx)
+    }
+}
+
+/// Every pending reply, one typed map per request kind.
+struct Waiters {
+    next: Token,
+    submit: Slots<SubmitReply>,
+    claim: Slots<ClaimReply>,
+    renew: Slots<RenewReply>,
+    complete: Slots<CompleteReply>,
+    status: Slots<StatusReply>,
+    list: Slots<Result<JobList, Refused>>,
+    workers: Slots<Result<WorkerList, Refused>>,
+}
+
+impl Waiters {
+    fn new() -> Self {
+        Waiters {
+            next: 0,
+            submit: Slots::new(),
+            claim: Slots::new(),
+            renew: Slots::new(),
+            complete: Slots::new(),
+            status: Slots::new(),
+            list: Slots::new(),
+            workers: Slots::new(),
+        }
+    }
+
+    /// Registers the request's reply slot and turns it into the engine's event.
+    fn event(&mut self, req: Request) -> Event {
+        self.next += 1;
+        let token = self.next;
+        match req {
+            Request::Submit { record, reply } => {
+                self.submit.0.insert(token, reply);
+                Event::Submit { token, record: *record }
+            }
+            Request::Claim { worker, slots, capacity, wait_until, reply } => {
+                self.claim.0.insert(token, reply);
+                Event::Claim { token, worker, slots, capacity, wait_until }
+            }
+            Request::Renew { req, reply } => {
+                self.renew.0.insert(token, reply);
+                Event::Renew { token, req }
+            }
+            Request::Complete { req, reply } => {
+                self.complete.0.insert(token, reply);
+                Event::Complete { token, req }
+            }
+            Request::Cancel { job, reply } => {
+                self.status.0.insert(token, reply);
+                Event::Cancel { token, job }
+            }
+            Request::Status { job, reply } => {
+                self.status.0.insert(token, reply);
+                Event::Status { token, job }
+            }
+            Request::List { reply } => {
+                self.list.0.insert(token, reply);
+                Event::List { token }
+            }
+            Request::Workers { reply } => {
+                self.workers.0.insert(token, reply);
+                Event::Workers { token }
+            }
+        }
+    }
+
+    fn deliver(&mut self, token: Token, reply: Reply) {
+        match reply {
+            Reply::Submit(r) => self.submit.send(token, r),
+            Reply::Claim(r) => self.claim.send(token, r),
+            Reply::Renew(r) => self.renew.send(token, r),
+            Reply::Complete(r) => self.complete.send(token, r),
+            Reply::Status(r) => self.status.send(token, r),
+            Reply::List(r) => self.list.send(token, Ok(r)),
+            Reply::Workers(r) => self.workers.send(token, Ok(r)),
+        }
+    }
+
+    /// Answers everything pending after a storage failure: refusals where the reply type
+    /// has one, no leases for claims, and no reply at all for renewals and results (their
+    /// senders retry).
+    fn fail_all(&mut self, refusal: &Refused) {
+        for tx in self.submit.drain() {
+            let _ = tx.send(SubmitReply::Refused(refusal.clone()));
+        }
+        for tx in self.claim.drain() {
+            let _ = tx.send(ClaimReply { leases: Vec::new() });
+        }
+        for tx in self.status.drain() {
+            let _ = tx.send(StatusReply::Refused(refusal.clone()));
+        }
+        for tx in self.list.drain() {
+            let _ = tx.send(Err(refusal.clone()));
+        }
+        for tx in self.workers.drain() {
+            let _ = tx.send(Err(refusal.clone()));
+        }
+        self.renew.drain().for_each(drop);
+        self.complete.drain().for_each(drop);
+    }
+}
+
+/// Reads back what a restart resumes: every unfinished job with its stored results, and
+/// the newest `keep_finished` finished jobs (for status queries; the rest stay in the store).
+pub(crate) fn load(store: &Store, keep_finished: usize) -> Result<Vec<Event>, StoreError> {
+    let mut records = store.jobs()?;
+    records.sort_by(|a, b| a.created_ms.cmp(&b.created_ms).then_with(|| a.id.cmp(&b.id)));
+    let finished = records.iter().filter(|r| r.state.is_terminal()).count();
+    let mut skip = finished.saturating_sub(keep_finished);
+    let mut out = Vec::new();
+    for record in records {
+        if record.state.is_terminal() {
+            if skip > 0 {
+                skip -= 1;
+                continue;
+            }
+            out.push(Event::Recover { record, results: Vec::new() });
+            continue;
+        }
+        let results = store
+            .results_of(&record.id)?
+            .into_iter()
+            .filter_map(|(t, bytes)| decode::<TaskOutput>(&bytes).ok().map(|o| (t, o)))
+            .collect();
+        out.push(Event::Recover { record, results });
+    }
+    Ok(out)
+}
+
+/// What a storage failure left behind: why, and the submissions refused because of it
+/// (their records may have reached the disk anyway; recovery deletes them).
+struct Degraded {
+    error: String,
+    refusal: Refused,
+    next_try: u64,
+    claims: Vec<(u64, oneshot::Sender<ClaimReply>)>,
+}
+
+enum Mode {
+    Running(Box<Engine>),
+    Degraded(Degraded),
+}
+
+struct Actor {
+    cfg: EngineConfig,
     store: Store,
     events: mpsc::UnboundedSender<(JobId, JobEvent)>,
+    origin: Instant,
+    waiters: Waiters,
+    /// Refused submissions whose records are deleted before the next replay.
+    undo: Vec<JobId>,
+}
+
+impl Actor {
+    fn now(&self) -> u64 {
+        self.origin.elapsed().as_millis() as u64
+    }
+
+    /// Applies the engine's commands: writes, one flush, then replies and publications. On a
+    /// storage failure nothing is answered or published and the engine must be dropped.
+    fn execute(&mut self, cmds: Vec<Command>) -> Result<(), StoreError> {
+        let mut dirty = false;
+        let mut failed = None;
+        let mut after = Vec::new();
+        for c in cmds {
+            if failed.is_some() {
+                after.push(c);
+                continue;
+            }
+            let r = match c {
+                Command::PersistJob(rec) => {
+                    dirty = true;
+                    self.store.put_job(&rec)
+                }
+                Command::PersistResult { task, output } => {
+                    dirty = true;
+                    self.store.put_result(&task, &encode(&output))
+                }
+                Command::PersistGraspSet { job, created_ms: _, set } => {
+                    dirty = true;
+                    persist_set(&self.store, &job, set)
+                }
+                other => {
+                    after.push(other);
+                    Ok(())
+                }
+            };
+            if let Err(e) = r {
+                failed = Some(e);
+            }
+        }
+        if failed.is_none()
+            && dirty
+            && let Err(e) = self.store.flush()
+        {
+            failed = Some(e);
+        }
+        if let Some(e) = failed {
+            for c in after {
+                if let Command::Reply {
+                    reply: Reply::Submit(SubmitReply::Accepted { job, .. }),
+                    ..
+                } = c
+                {
+                    self.undo.push(job);
+                }
+            }
+            return Err(e);
+        }
+        for c in after {
+            match c {
+                Command::Reply { token, reply } => self.waiters.deliver(token, reply),
+                Command::Publish { job, event } => {
+                    let _ = self.events.send((job, event));
+                }
+                Command::PersistJob(_)
+                | Command::PersistResult { .. }
+                | Command::PersistGraspSet { .. } => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn degrade(&mut self, e: &StoreError) -> Degraded {
+        let refusal = e.refused();
+        tracing::error!(
+            error = %e,
+            "storage failed: nothing of the current batch is acknowledged; the engine is \
+             dropped and rebuilt from the database once it takes writes again"
+        );
+        self.waiters.fail_all(&refusal);
+        Degraded {
+            error: e.to_string(),
+            refusal,
+            next_try: self.now() + RECOVER_EVERY_MS,
+            claims: Vec::new(),
+        }
+    }
+
+    /// Answers a request while degraded (no engine).
+    fn answer_degraded(&self, d: &mut Degraded, req: Request) {
+        match req {
+            Request::Submit { reply, .. } => {
+                let _ = reply.send(SubmitReply::Refused(d.refusal.clone()));
+            }
+            Request::Claim { wait_until, reply, .. } => {
+                if d.claims.len() < self.cfg.max_parked_claims {
+                    d.claims.push((wait_until, reply));
+                } else {
+                    let _ = reply.send(ClaimReply { leases: Vec::new() });
+                }
+            }
+            Request::Renew { req, reply } => {
+                // The leases die with the dropped engine (recovery takes a new epoch).
+                let _ = reply.send(RenewReply { valid: vec![false; req.leases.len()] });
+            }
+            Request::Complete { reply, .. } => drop(reply),
+            Request::Cancel { reply, .. } => {
+                let _ = reply.send(StatusReply::Refused(d.refusal.clone()));
+            }
+            Request::Status { job, reply } => {
+                let r = match self.store.get_job(&job) {
+                    Ok(Some(rec)) if !self.undo.contains(&job) => {
+                        StatusReply::Status(status_of_record(&rec))
+                    }
+                    _ => StatusReply::Refused(d.refusal.clone()),
+                };
+                let _ = reply.send(r);
+            }
+            Request::List { reply } => {
+                let _ = reply.send(Err(d.refusal.clone()));
+            }
+            Request::Workers { reply } => {
+                let _ = reply.send(Err(d.refusal.clone()));
+            }
+        }
+    }
+
+    /// Recovers as a restart does; the new engine, or why not yet.
+    fn try_recover(&mut self) -> Result<Engine, StoreError> {
+        self.store.reopen()?;
+        let epoch = self.store.next_epoch()?;
+        for job in &self.undo {
+            self.store.delete_job(job)?;
+        }
+        self.store.flush()?;
+        let events = load(&self.store, self.cfg.max_finished_jobs)?;
+        self.undo.clear();
+        let mut engine = Engine::new(self.cfg.clone(), epoch);
+        let now = self.now();
+        let resumed = events.len();
+        for e in events {
+            engine.handle(now, e);
+        }
+        tracing::warn!(
+            epoch,
+            jobs = resumed,
+            "storage recovered: the engine was rebuilt from the database"
+        );
+        Ok(engine)
+    }
+
+    fn run(mut self, engine: Engine, rx: flume::Receiver<Input>) {
+        let mut mode = Mode::Running(Box::new(engine));
+        let mut running = true;
+        while running {
+            let now = self.now();
+            let wake = match &mode {
+                Mode::Running(e) => e.next_wakeup(),
+                Mode::Degraded(d) => d.claims.iter().map(|c| c.0).chain([d.next_try]).min(),
+            };
+            let wait = wake.map(|t| t.saturating_sub(now)).unwrap_or(100).clamp(1, 100);
+            let first = match rx.recv_timeout(Duration::from_millis(wait)) {
+                Ok(i) => Some(i),
+                Err(flume::RecvTimeoutError::Timeout) => None,
+                Err(flume::RecvTimeoutError::Disconnected) => break,
+            };
+            let mut batch: Vec<Input> = first.into_iter().collect();
+            while batch.len() < 512 {
+                match rx.try_recv() {
+                    Ok(i) => batch.push(i),
+                    Err(_) => break,
+                }
+            }
+            mode = match mode {
+                Mode::Running(mut engine) => {
+                    let t = self.now();
+                    for input in batch {
+                        match input {
+                            Input::Call(req) => {
+                                let e = self.waiters.event(req);
+                                engine.handle(t, e);
+                            }
+                            Input::Notify(e) => engine.handle(t, e),
+                            Input::Stop => running = false,
+                        }
+                    }
+                    engine.tick(self.now());
+                    let cmds = engine.take_commands();
+                    match self.execute(cmds) {
+                        Ok(()) => match self.store.fault() {
+                            // A write outside this thread (an upload) failed: sled refuses
+                            // every write now, so stop before the next batch is lost.
+                            Some(f) => Mode::Degraded(self.degrade(&StoreError::Fault(f))),
+                            None => Mode::Running(engine),
+                        },
+                        Err(e) => Mode::Degraded(self.degrade(&e)),
+                    }
+                }
+                Mode::Degraded(mut d) => {
+                    for input in batch {
+                        match input {
+                            Input::Call(req) => self.answer_degraded(&mut d, req),
+                            Input::Notify(_) => {}
+                            Input::Stop => running = false,
+                        }
+                    }
+                    let now = self.now();
+                    let (due, keep): (Vec<_>, Vec<_>) =
+                        d.claims.drain(..).partition(|(until, _)| *until <= now);
+                    d.claims = keep;
+                    for (_, tx) in due {
+                        let _ = tx.send(ClaimReply { leases: Vec::new() });
+                    }
+                    if running && now >= d.next_try {
+                        match self.try_recover() {
+                            Ok(mut engine) => {
+                                for (_, tx) in d.claims.drain(..) {
+                                    let _ = tx.send(ClaimReply { leases: Vec::new() });
+                                }
+                                engine.tick(self.now());
+                                let cmds = engine.take_commands();
+                                match self.execute(cmds) {
+                                    Ok(()) => Mode::Running(Box::new(engine)),
+                                    Err(e) => Mode::Degraded(self.degrade(&e)),
+                                }
+                            }
+                            Err(e) => {
+                                if e.to_string() != d.error {
+                                    tracing::warn!(error = %e, "storage still failing; retrying every 500 ms");
+                                    d.error = e.to_string();
+                                    d.refusal = e.refused();
+                                }
+                                d.next_try = now + RECOVER_EVERY_MS;
+                                Mode::Degraded(d)
+                            }
+                        }
+                    } else {
+                        Mode::Degraded(d)
+                    }
+                }
+            };
+        }
+        tracing::info!("engine stopped");
+    }
+}
+
+fn persist_set(
+    store: &Store,
+    job: &JobId,
+    set: Box<planner::output::GraspSet>,
+) -> Result<(), StoreError> {
+    let created = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0);
+    match (set.mesh.hash.parse(), protocol::ParamsHash::new(set.params_hash.clone())) {
+        (Ok(mesh), Ok(ph)) => {
+            store.put_grasp_set(&mesh, &ph, job, created, &encode(&GraspsReply::Set(set)))?;
+            store.delete_results_of(job)
+        }
+        _ => {
+            tracing::error!(job = %job, "grasp set with malformed hashes");
+            Ok(())
+        }
+    }
+}
+
+/// Starts the engine thread on `engine` (already fed the recovered jobs). Publications go
+/// to `events`; `origin` is the clock shared with the callers' long-poll deadlines.
+pub(crate) fn spawn(
+    engine: Engine,
+    cfg: EngineConfig,
+    store: Store,
+    events: mpsc::UnboundedSender<(JobId, JobEvent)>,
+    origin: Instant,
 ) -> (EngineHandle, std::thread::JoinHandle<()>) {
     let (tx, rx) = flume::unbounded::<Input>();
     let handle = EngineHandle { tx };
+    let actor = Actor { cfg, store, events, origin, waiters: Waiters::new(), undo: Vec::new() };
     let thread = std::thread::Builder::new()
         .name("dnaas-engine".into())
-        .spawn(move || {
-            let origin = Instant::now();
-            let now = || origin.elapsed().as_millis() as u64;
-            let mut pending: HashMap<Token, oneshot::Sender<Reply>> = HashMap::new();
-            let mut next_token: Token = 0;
-            let mut running = true;
-            while running {
-                let wait = engine
-                    .next_wakeup()
-                    .map(|t| t.saturating_sub(now()))
-                    .unwrap_or(100)
-                    .clamp(1, 100);
-                let first = match rx.recv_timeout(Duration::from_millis(wait)) {
-                    Ok(i) => Some(i),
-                    Err(flume::RecvTimeoutError::Timeout) => None,
-                    Err(flume::RecvTimeoutError::Disconnected) => break,
-                };
-                let mut batch: Vec<Input> = first.into_iter().collect();
-                while batch.len() < 512 {
-                    match rx.try_recv() {
-                        Ok(i) => batch.push(i),
-                        Err(_) => break,
-                    }
-                }
-                let t = now();
-                for input in batch {
-                    match input {
-                        Input::Call(c) => {
-                            next_token += 1;
-                            pending.insert(next_token, c.reply);
-                            engine.handle(t, (c.make)(next_token));
-                        }
-                        Input::Notify(e) => engine.handle(t, e),
-                        Input::Stop => running = false,
-                    }
-                }
-                engine.tick(now());
-                execute(engine.take_commands(), &store, &mut pending, &events);
-            }
-            tracing::info!("engine stopped");
-        })
+        .spawn(move || actor.run(engine, rx))
         .unwrap_or_else(|e| {
             // ok: failing to start a thread at start-up is fatal and has no recovery.
             panic!("cannot start the engine thread: {e}")
@@ -126,115 +603,72 @@ pub(crate) fn spawn(
     (handle, thread)
 }
 
-fn execute(
-    cmds: Vec<Command>,
-    store: &Store,
-    pending: &mut HashMap<Token, oneshot::Sender<Reply>>,
-    events: &mpsc::UnboundedSender<(JobId, JobEvent)>,
-) {
-    let mut dirty = false;
-    let mut failed = None;
-    let mut after = Vec::new();
-    for c in cmds {
-        let r = match c {
-            Command::PersistJob(rec) => {
-                dirty = true;
-                store.put_job(&rec)
-            }
-            Command::PersistResult { task, output } => {
-                dirty = true;
-                store.put_result(&task, &encode(&output))
-            }
-            Command::PersistGraspSet { job, created_ms: _, set } => {
-                dirty = true;
-                let created = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_millis() as u64)
-                    .unwrap_or(0);
-                match (set.mesh.hash.parse(), protocol::ParamsHash::new(set.params_hash.clone())) {
-                    (Ok(mesh), Ok(ph)) => store
-                        .put_grasp_set(&mesh, &ph, &job, created, &encode(&GraspsReply::Set(set)))
-                        .and_then(|()| store.delete_results_of(&job)),
-                    _ => {
-                        tracing::error!(job = %job, "grasp set with malformed hashes");
-                        Ok(())
-                    }
-                }
-            }
-            other => {
-                after.push(other);
-                Ok(())
-            }
-        };
-        if let Err(e) = r {
-            failed = Some(e);
-        }
-    }
-    if dirty
-        && failed.is_none()
-        && let Err(e) = store.flush()
-    {
-        failed = Some(e);
-    }
-    if let Some(e) = failed {
-        // Nothing of this batch is acknowledged: the callers see no reply and retry.
-        tracing::error!(error = %e, "storage failed: dropping this batch's replies");
-        for c in after {
-            if let Command::Reply { token, .. } = c {
-                pending.remove(&token);
-            }
-        }
-        return;
-    }
-    for c in after {
-        match c {
-            Command::Reply { token, reply } => {
-                if let Some(tx) = pending.remove(&token) {
-                    let _ = tx.send(reply);
-                }
-            }
-            Command::Publish { job, event } => {
-                let _ = events.send((job, event));
-            }
-            _ => {}
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    //! The group-commit rule with a storage whose flush can be made to fail.
+    //! The storage-failure rule with a real sled store wrapped so that its flush can be made
+    //! to fail (a full disk): nothing of a failed batch is acknowledged or published, a
+    //! refused submission never runs, and the thread recovers by itself.
 
-    use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    use std::sync::{Arc, Mutex};
 
     use planner::mesh::MeshHash;
-    use protocol::msg::{GraspSetEntry, JobState, SubmitReply};
+    use protocol::msg::{GraspSetEntry, JobState, Refusal, TaskOutcome};
     use protocol::{JobId, ParamsHash, TaskId};
 
     use super::*;
     use crate::engine::{EngineConfig, JobKind, JobRecord};
-    use crate::store::{MeshMeta, SledStore, Storage, StoreError};
+    use crate::store::{Fault, FaultKind, MeshMeta, SledStore, Storage, StoreConfig, StoreError};
 
-    /// Sled, with a switch that makes `flush` fail (a full disk, an I/O error).
+    /// Sled, with a switch that makes `flush` fail as a full disk does (and, like sled,
+    /// refuse later writes until reopened).
     struct FlakyFlush {
-        inner: Store,
+        inner: Arc<SledStore>,
+        dir: std::path::PathBuf,
         fail: AtomicBool,
+        fault: Mutex<Option<Fault>>,
         flushes: AtomicUsize,
+    }
+
+    impl FlakyFlush {
+        fn full(&self) -> Fault {
+            Fault { kind: FaultKind::Full, path: self.dir.clone(), detail: "injected".into() }
+        }
+        fn check(&self) -> Result<(), StoreError> {
+            match self.fault.lock().unwrap().clone() {
+                Some(f) => Err(StoreError::Fault(f)),
+                None => Ok(()),
+            }
+        }
     }
 
     impl Storage for FlakyFlush {
         fn flush(&self) -> Result<(), StoreError> {
             self.flushes.fetch_add(1, Ordering::SeqCst);
+            self.check()?;
             if self.fail.load(Ordering::SeqCst) {
-                return Err(StoreError::Io(std::io::Error::other("injected: disk full")));
+                *self.fault.lock().unwrap() = Some(self.full());
+                return Err(StoreError::Fault(self.full()));
             }
             self.inner.flush()
         }
+        fn fault(&self) -> Option<Fault> {
+            self.fault.lock().unwrap().clone()
+        }
+        fn reopen(&self) -> Result<(), StoreError> {
+            if self.fail.load(Ordering::SeqCst) {
+                return Err(StoreError::Fault(self.full()));
+            }
+            self.inner.reopen()?;
+            *self.fault.lock().unwrap() = None;
+            Ok(())
+        }
         fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.put_mesh(hash, blob)
         }
         fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.put_mesh_meta(hash, meta)
         }
         fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
@@ -254,6 +688,7 @@ mod tests {
             created_ms: u64,
             set: &[u8],
         ) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.put_grasp_set(mesh, params, job, created_ms, set)
         }
         fn get_grasp_set(
@@ -267,72 +702,231 @@ mod tests {
             self.inner.list_grasp_sets(mesh)
         }
         fn put_job(&self, job: &JobRecord) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.put_job(job)
+        }
+        fn get_job(&self, job: &JobId) -> Result<Option<JobRecord>, StoreError> {
+            self.inner.get_job(job)
+        }
+        fn delete_job(&self, job: &JobId) -> Result<(), StoreError> {
+            self.check()?;
+            self.inner.delete_job(job)
         }
         fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
             self.inner.jobs()
         }
         fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.put_result(task, output)
         }
         fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
             self.inner.results_of(job)
         }
         fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
+            self.check()?;
             self.inner.delete_results_of(job)
         }
         fn next_epoch(&self) -> Result<u32, StoreError> {
+            self.check()?;
             self.inner.next_epoch()
         }
     }
 
-    fn noop_job(id: &str) -> JobRecord {
+    fn noop_job(id: &str, tasks: u32) -> JobRecord {
         JobRecord {
             id: JobId::new(id).unwrap(),
-            kind: JobKind::Noop { tasks: 3 },
+            kind: JobKind::Noop { tasks },
             state: JobState::Queued,
             error: None,
             created_ms: 0,
+            progress: Vec::new(),
         }
     }
 
-    #[tokio::test(flavor = "multi_thread")]
-    async fn a_failed_flush_acknowledges_nothing_of_its_batch() {
-        let dir = tempfile::tempdir().unwrap();
-        let (inner, _) = SledStore::open(&dir.path().join("db")).unwrap();
-        let flaky = Arc::new(FlakyFlush {
-            inner,
-            fail: AtomicBool::new(true),
-            flushes: AtomicUsize::new(0),
-        });
-        let store: Store = flaky.clone();
-        let (events_tx, mut events_rx) = mpsc::unbounded_channel();
-        let (engine, thread) = spawn(Engine::new(EngineConfig::default(), 1), store, events_tx);
+    struct Rig {
+        _dir: tempfile::TempDir,
+        flaky: Arc<FlakyFlush>,
+        engine: EngineHandle,
+        events: mpsc::UnboundedReceiver<(JobId, JobEvent)>,
+        thread: Option<std::thread::JoinHandle<()>>,
+    }
 
-        // The job record cannot be made durable: the submitter gets no acceptance.
-        let r = engine.call(|token| Event::Submit { token, record: noop_job("lost") }).await;
-        assert!(r.is_err(), "a submission was acknowledged although its flush failed: {r:?}");
-        assert!(flaky.flushes.load(Ordering::SeqCst) >= 1, "the batch was never flushed");
-        assert!(events_rx.try_recv().is_err(), "an event was published for an undurable batch");
-
-        // Once storage works again, the next submission is acknowledged after a flush.
-        flaky.fail.store(false, Ordering::SeqCst);
-        let before = flaky.flushes.load(Ordering::SeqCst);
-        match engine.call(|token| Event::Submit { token, record: noop_job("kept") }).await {
-            Ok(Reply::Submit(SubmitReply::Accepted { job, .. })) => {
-                assert_eq!(job.as_str(), "kept")
-            }
-            other => panic!("not accepted: {other:?}"),
+    impl Rig {
+        fn new() -> Rig {
+            let dir = tempfile::tempdir().unwrap();
+            let cfg = StoreConfig::new(dir.path().join("db"));
+            let (inner, _) = SledStore::open(&cfg).unwrap();
+            let flaky = Arc::new(FlakyFlush {
+                inner,
+                dir: cfg.dir.clone(),
+                fail: AtomicBool::new(false),
+                fault: Mutex::new(None),
+                flushes: AtomicUsize::new(0),
+            });
+            let store: Store = flaky.clone();
+            let epoch = store.next_epoch().unwrap();
+            let (tx, events) = mpsc::unbounded_channel();
+            let ecfg = EngineConfig::default();
+            let (engine, thread) =
+                spawn(Engine::new(ecfg.clone(), epoch), ecfg, store, tx, Instant::now());
+            Rig { _dir: dir, flaky, engine, events, thread: Some(thread) }
         }
-        assert!(flaky.flushes.load(Ordering::SeqCst) > before, "acknowledged before a flush");
-        let stored: Vec<String> =
-            flaky.inner.jobs().unwrap().into_iter().map(|j| j.id.as_str().to_string()).collect();
-        assert!(
-            stored.contains(&"kept".to_string()),
-            "the acknowledged job is not stored: {stored:?}"
-        );
 
-        engine.stop();
-        thread.join().unwrap();
+        /// Submits until accepted (the thread recovers within a second or so).
+        async fn submit_until_accepted(&self, record: JobRecord) -> JobId {
+            let deadline = Instant::now() + Duration::from_secs(20);
+            loop {
+                match self.engine.submit(record.clone()).await.unwrap() {
+                    SubmitReply::Accepted { job, .. } => return job,
+                    SubmitReply::Refused(r) => {
+                        assert_eq!(r.code, Refusal::StorageFull, "{r:?}");
+                        assert!(Instant::now() < deadline, "never recovered: {r:?}");
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                    }
+                    other => panic!("{other:?}"),
+                }
+            }
+        }
+
+        fn published(&mut self) -> Vec<(JobId, JobEvent)> {
+            let mut out = Vec::new();
+            while let Ok(e) = self.events.try_recv() {
+                out.push(e);
+            }
+            out
+        }
+    }
+
+    impl Drop for Rig {
+        fn drop(&mut self) {
+            self.engine.stop();
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+
+    fn worker() -> WorkerId {
+        WorkerId::new("w").unwrap()
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn a_failed_flush_refuses_the_submission_and_it_never_runs_later() {
+        let mut rig = Rig::new();
+        rig.flaky.fail.store(true, Ordering::SeqCst);
+        let started = Instant::now();
+        match rig.engine.submit(noop_job("lost", 3)).await.unwrap() {
+            SubmitReply::Refused(r) => {
+                assert_eq!(r.code, Refusal::StorageFull, "{r:?}");
+                assert!(r.message.contains("full"), "{}", r.message);
+            }
+            other => panic!("a submission was acknowledged although its flush failed: {other:?}"),
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(2),
+            "the refusal took {:?}",
+            started.elapsed()
+        );
+        // While the disk stays full every submission is refused at once, nothing is published.
+        match rig.engine.submit(noop_job("also-lost", 1)).await.unwrap() {
+            SubmitReply::Refused(r) => assert_eq!(r.code, Refusal::StorageFull),
+            other => panic!("{other:?}"),
+        }
+        assert!(rig.published().is_empty(), "an event was published for an undurable batch");
+
+        // Space returns: the thread recovers by itself; the refused jobs do not exist.
+        rig.flaky.fail.store(false, Ordering::SeqCst);
+        let before = rig.flaky.flushes.load(Ordering::SeqCst);
+        let kept = rig.submit_until_accepted(noop_job("kept", 1)).await;
+        assert_eq!(kept.as_str(), "kept");
+        assert!(rig.flaky.flushes.load(Ordering::SeqCst) > before, "acknowledged before a flush");
+        assert!(
+            rig.flaky.inner.get_job(&kept).unwrap().is_some(),
+            "the accepted job is not stored"
+        );
+        for ghost in ["lost", "also-lost"] {
+            let id = JobId::new(ghost).unwrap();
+            assert!(
+                rig.flaky.inner.get_job(&id).unwrap().is_none(),
+                "refused job {ghost} is stored"
+            );
+            match rig.engine.status(id).await.unwrap() {
+                StatusReply::Refused(r) => assert_eq!(r.code, Refusal::UnknownJob),
+                StatusReply::Status(s) => panic!("refused job {ghost} exists: {s:?}"),
+            }
+        }
+        // Its lone task runs and the job finishes.
+        let leases = rig.engine.claim(worker(), 4, 4, 0).await.unwrap().leases;
+        assert_eq!(leases.len(), 1, "only the accepted job has work: {leases:?}");
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn after_a_failed_flush_a_retried_result_is_not_taken_as_a_duplicate() {
+        let mut rig = Rig::new();
+        let job = rig.submit_until_accepted(noop_job("j", 2)).await;
+        let leases = rig.engine.claim(worker(), 2, 2, 0).await.unwrap().leases;
+        assert_eq!(leases.len(), 2);
+        let req = |l: &protocol::msg::Lease| CompleteRequest {
+            worker: worker(),
+            task: l.task.clone(),
+            attempt: l.attempt,
+            outcome: TaskOutcome::Done(TaskOutput::Noop),
+        };
+        rig.flaky.fail.store(true, Ordering::SeqCst);
+        // The result cannot be made durable: no acknowledgement at all.
+        assert!(rig.engine.complete(req(&leases[0])).await.is_err(), "a result was acknowledged");
+        // The worker retries while the disk is full: still no acknowledgement.
+        assert!(rig.engine.complete(req(&leases[0])).await.is_err());
+        rig.flaky.fail.store(false, Ordering::SeqCst);
+        // After recovery the retry is fenced off (a new epoch), never `Duplicate`: the result
+        // was not kept, so the task runs again.
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let reply = loop {
+            if let Ok(r) = rig.engine.complete(req(&leases[0])).await {
+                break r;
+            }
+            assert!(Instant::now() < deadline, "no reply after recovery");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        };
+        assert_eq!(reply, CompleteReply::Stale, "the retried result after a failed flush");
+        assert!(rig.published().iter().all(|(_, e)| !matches!(e, JobEvent::Done { .. })));
+        // The job still finishes (the task runs again unless its result reached the disk).
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            match rig.engine.status(job.clone()).await.unwrap() {
+                StatusReply::Status(s) if s.state == JobState::Done => break,
+                StatusReply::Status(_) => {}
+                other => panic!("{other:?}"),
+            }
+            assert!(Instant::now() < deadline, "the job did not finish after recovery");
+            for l in rig.engine.claim(worker(), 2, 2, 0).await.unwrap().leases {
+                assert_eq!(rig.engine.complete(req(&l)).await.unwrap(), CompleteReply::Accepted);
+            }
+        }
+        let stored = rig.flaky.inner.get_job(&job).unwrap().unwrap();
+        assert_eq!(stored.state, JobState::Done, "done in memory but not on disk");
+        assert!(rig.published().iter().any(|(_, e)| matches!(e, JobEvent::Done { .. })));
+    }
+
+    #[tokio::test(flavor = "multi_thread")]
+    async fn a_degraded_thread_answers_at_once_and_renewals_report_leases_lost() {
+        let rig = Rig::new();
+        rig.submit_until_accepted(noop_job("r", 1)).await;
+        let lease = rig.engine.claim(worker(), 1, 1, 0).await.unwrap().leases.remove(0);
+        rig.flaky.fail.store(true, Ordering::SeqCst);
+        // A cancel is a write: refused, and the thread is now degraded.
+        match rig.engine.cancel(lease.task.job.clone()).await.unwrap() {
+            StatusReply::Refused(r) => assert_eq!(r.code, Refusal::StorageFull),
+            other => panic!("{other:?}"),
+        }
+        let renew =
+            RenewRequest { worker: worker(), leases: vec![(lease.task.clone(), lease.attempt)] };
+        assert_eq!(rig.engine.renew(renew).await.unwrap().valid, vec![false]);
+        assert!(rig.engine.list().await.unwrap().is_err());
+        // Status is read from the store: the job's record is there.
+        match rig.engine.status(lease.task.job.clone()).await.unwrap() {
+            StatusReply::Status(s) => assert_eq!(s.job, lease.task.job),
+            other => panic!("{other:?}"),
+        }
     }
 }

@@ -128,6 +128,7 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
                 state: JobState::Queued,
                 error: None,
                 created_ms: now_ms(),
+                progress: Vec::new(),
             }));
         }
         Submission::Plan(r) => r,
@@ -155,12 +156,7 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
             }
             match store_mesh(store, &loaded, hash) {
                 Ok(s) => s,
-                Err(e) => {
-                    return Intake::Answer(SubmitReply::Refused(refused(
-                        Refusal::Internal,
-                        e.to_string(),
-                    )));
-                }
+                Err(e) => return Intake::Answer(SubmitReply::Refused(e.refused())),
             }
         }
         MeshSource::Hash(hash) => {
@@ -175,12 +171,7 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
                         format!("no mesh {hash} is stored: upload it first"),
                     )));
                 }
-                Err(e) => {
-                    return Intake::Answer(SubmitReply::Refused(refused(
-                        Refusal::Internal,
-                        e.to_string(),
-                    )));
-                }
+                Err(e) => return Intake::Answer(SubmitReply::Refused(e.refused())),
             };
             let blob: MeshBlob = match decode(&blob) {
                 Ok(b) => b,
@@ -204,6 +195,7 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
         state: JobState::Queued,
         error: None,
         created_ms: now_ms(),
+        progress: Vec::new(),
     }))
 }
 

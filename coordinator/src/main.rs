@@ -29,6 +29,16 @@ struct Args {
     /// Database directory (created if absent).
     #[arg(long, value_name = "DIR", default_value = "dnaas-db")]
     db: PathBuf,
+    /// sled's page cache in bytes (memory for cached database pages).
+    #[arg(long, value_name = "BYTES", default_value_t = 64 << 20)]
+    cache_capacity_bytes: u64,
+    /// Seconds a finished job stays in memory (afterwards its status is read from the
+    /// database).
+    #[arg(long, value_name = "S", default_value_t = 600)]
+    retention: u64,
+    /// Finished jobs kept in memory at most (the oldest leave first).
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    retention_jobs: usize,
     /// In-process workers.
     #[arg(long, value_name = "N", default_value_t = 2)]
     workers: u32,
@@ -155,11 +165,14 @@ async fn run(args: Args) -> anyhow::Result<()> {
         max_attempts: args.max_attempts.max(1),
         max_active_jobs: args.queue_capacity.max(1),
         worker_grace_ms: args.worker_grace_ms,
+        finished_retention_ms: args.retention.saturating_mul(1000),
+        max_finished_jobs: args.retention_jobs,
         ..EngineConfig::default()
     };
     let cfg = CoordinatorConfig {
         keys,
         db: args.db.clone(),
+        cache_capacity_bytes: args.cache_capacity_bytes,
         engine,
         claim_wait_ms: args.claim_wait_ms,
         workers: args.workers,

@@ -15,10 +15,10 @@ use protocol::{JobId, KeySpace, ParamsHash, decode};
 use tokio::sync::broadcast;
 use zenoh::Session;
 
-use crate::actor::EngineHandle;
-use crate::engine::{Event, Reply};
+use crate::actor::{EngineHandle, Gone};
+use crate::engine::status_of_record;
 use crate::intake::{self, Intake};
-use crate::store::{MeshMeta, Store};
+use crate::store::{MeshMeta, Store, StoreError};
 
 /// Shared state of both surfaces.
 pub(crate) struct Ctx {
@@ -43,12 +43,18 @@ pub(crate) fn refused(code: Refusal, message: impl Into<String>) -> Refused {
     Refused { code, message: message.into(), retry_after_ms: None }
 }
 
-fn gone() -> Refused {
+/// The engine thread has stopped: only while the coordinator shuts down.
+fn gone(_: Gone) -> Refused {
     Refused {
         code: Refusal::Internal,
         message: "the coordinator is shutting down".into(),
         retry_after_ms: Some(1000),
     }
+}
+
+/// A storage failure as the refusal both surfaces send (`storage_full`, `storage_failed`).
+fn storage(e: StoreError) -> Refused {
+    e.refused()
 }
 
 fn internal(e: impl std::fmt::Display) -> Refused {
@@ -81,47 +87,53 @@ async fn queue(ctx: &Arc<Ctx>, outcome: Result<Intake, tokio::task::JoinError>) 
         Ok(Intake::Answer(a)) => a,
         Ok(Intake::Queue(record)) => {
             tracing::info!(job = %record.id, "job accepted");
-            match ctx.engine.call(move |token| Event::Submit { token, record: *record }).await {
-                Ok(Reply::Submit(r)) => r,
-                _ => SubmitReply::Refused(gone()),
-            }
+            ctx.engine.submit(*record).await.unwrap_or_else(|g| SubmitReply::Refused(gone(g)))
         }
         Err(e) => SubmitReply::Refused(internal(format!("intake failed: {e}"))),
     }
 }
 
-fn status_of(r: Result<Reply, crate::actor::Gone>) -> Result<JobStatus, Refused> {
-    match r {
-        Ok(Reply::Status(StatusReply::Status(s))) => Ok(s),
-        Ok(Reply::Status(StatusReply::Refused(r))) => Err(r),
-        _ => Err(gone()),
+/// A status reply, or for a job no longer in the engine (finished past its retention) its
+/// stored record.
+async fn status_or_stored(
+    ctx: &Ctx,
+    job: JobId,
+    r: Result<StatusReply, Gone>,
+) -> Result<JobStatus, Refused> {
+    match r.map_err(gone)? {
+        StatusReply::Status(s) => Ok(s),
+        StatusReply::Refused(r) if r.code == Refusal::UnknownJob => {
+            let store = ctx.store.clone();
+            blocking(move || match store.get_job(&job).map_err(storage)? {
+                Some(rec) => Ok(status_of_record(&rec)),
+                None => Err(r),
+            })
+            .await
+        }
+        StatusReply::Refused(r) => Err(r),
     }
 }
 
 /// A job's status.
 pub(crate) async fn status(ctx: &Ctx, job: JobId) -> Result<JobStatus, Refused> {
-    status_of(ctx.engine.call(move |token| Event::Status { token, job }).await)
+    let r = ctx.engine.status(job.clone()).await;
+    status_or_stored(ctx, job, r).await
 }
 
-/// Cancels a job; its status afterwards.
+/// Cancels a job; its status afterwards (a job no longer in the engine has finished).
 pub(crate) async fn cancel(ctx: &Ctx, job: JobId) -> Result<JobStatus, Refused> {
-    status_of(ctx.engine.call(move |token| Event::Cancel { token, job }).await)
+    let r = ctx.engine.cancel(job.clone()).await;
+    status_or_stored(ctx, job, r).await
 }
 
 /// Recent jobs.
 pub(crate) async fn list(ctx: &Ctx) -> Result<JobList, Refused> {
-    match ctx.engine.call(|token| Event::List { token }).await {
-        Ok(Reply::List(l)) => Ok(l),
-        _ => Err(gone()),
-    }
+    ctx.engine.list().await.map_err(gone)?
 }
 
 /// Known workers.
 pub(crate) async fn workers(ctx: &Ctx) -> Result<WorkerList, Refused> {
-    match ctx.engine.call(|token| Event::Workers { token }).await {
-        Ok(Reply::Workers(w)) => Ok(w),
-        _ => Err(gone()),
-    }
+    ctx.engine.workers().await.map_err(gone)?
 }
 
 /// The encoded `MeshBlob` of a stored mesh (what workers fetch).
@@ -130,7 +142,7 @@ pub(crate) async fn mesh_blob(ctx: &Ctx, hash: MeshHash) -> Result<Vec<u8>, Refu
     blocking(move || match store.get_mesh(&hash) {
         Ok(Some(b)) => Ok(b),
         Ok(None) => Err(refused(Refusal::UnknownMesh, format!("no mesh {hash} is stored"))),
-        Err(e) => Err(internal(e)),
+        Err(e) => Err(storage(e)),
     })
     .await
 }
@@ -162,8 +174,8 @@ pub(crate) async fn upload_mesh(
     let store = ctx.store.clone();
     blocking(move || {
         let (loaded, hash) = intake::load_with(&bytes, &opts)?;
-        let summary = intake::store_mesh(&store, &loaded, hash).map_err(internal)?;
-        store.flush().map_err(internal)?;
+        let summary = intake::store_mesh(&store, &loaded, hash).map_err(storage)?;
+        store.flush().map_err(storage)?;
         Ok(summary)
     })
     .await
@@ -174,12 +186,12 @@ pub(crate) async fn list_meshes(ctx: &Ctx) -> Result<Vec<(MeshHash, MeshMeta)>, 
     let store = ctx.store.clone();
     blocking(move || {
         let mut out = Vec::new();
-        for (hash, meta) in store.list_meshes().map_err(internal)? {
+        for (hash, meta) in store.list_meshes().map_err(storage)? {
             let meta = match meta {
                 Some(m) => m,
                 // Stored before listing facts existed: decode the blob once.
                 None => {
-                    let Some(bytes) = store.get_mesh(&hash).map_err(internal)? else { continue };
+                    let Some(bytes) = store.get_mesh(&hash).map_err(storage)? else { continue };
                     let Ok(blob) = decode::<MeshBlob>(&bytes) else { continue };
                     let mut lo = [f64::INFINITY; 3];
                     let mut hi = [f64::NEG_INFINITY; 3];
@@ -212,7 +224,7 @@ pub(crate) async fn grasp_set_bytes(
     params: ParamsHash,
 ) -> Result<Option<Vec<u8>>, Refused> {
     let store = ctx.store.clone();
-    blocking(move || store.get_grasp_set(&mesh, &params).map_err(internal)).await
+    blocking(move || store.get_grasp_set(&mesh, &params).map_err(storage)).await
 }
 
 /// The grasp set of (mesh, params), decoded.
@@ -221,11 +233,8 @@ pub(crate) async fn grasp_set(
     mesh: MeshHash,
     params: ParamsHash,
 ) -> Result<Box<GraspSet>, Refused> {
-    let missing = || {
-        refused(Refusal::UnknownMesh, format!("no grasp set for mesh {mesh} with params {params}"))
-    };
     let Some(bytes) = grasp_set_bytes(ctx, mesh, params.clone()).await? else {
-        return Err(missing());
+        return Err(no_grasp_set(ctx, mesh, &params).await);
     };
     blocking(move || match decode::<GraspsReply>(&bytes).map_err(internal)? {
         GraspsReply::Set(s) => Ok(s),
@@ -234,14 +243,30 @@ pub(crate) async fn grasp_set(
     .await
 }
 
+/// Why (mesh, params) has no grasp set: `unknown_grasp_set` for a stored mesh, else
+/// `unknown_mesh`.
+pub(crate) async fn no_grasp_set(ctx: &Ctx, mesh: MeshHash, params: &ParamsHash) -> Refused {
+    match has_mesh(ctx, mesh).await {
+        Ok(true) => refused(
+            Refusal::UnknownGraspSet,
+            format!("no grasp set for mesh {mesh} with params {params}"),
+        ),
+        Ok(false) => refused(
+            Refusal::UnknownMesh,
+            format!("no grasp set for mesh {mesh} with params {params}: no such mesh is stored"),
+        ),
+        Err(r) => r,
+    }
+}
+
 /// The grasp sets cached for a mesh.
 pub(crate) async fn grasp_sets(ctx: &Ctx, mesh: MeshHash) -> Result<Vec<GraspSetEntry>, Refused> {
     let store = ctx.store.clone();
-    blocking(move || store.list_grasp_sets(&mesh).map_err(internal)).await
+    blocking(move || store.list_grasp_sets(&mesh).map_err(storage)).await
 }
 
 /// Whether a mesh is stored (a cheap key lookup).
 pub(crate) async fn has_mesh(ctx: &Ctx, mesh: MeshHash) -> Result<bool, Refused> {
     let store = ctx.store.clone();
-    blocking(move || store.has_mesh(&mesh).map_err(internal)).await
+    blocking(move || store.has_mesh(&mesh).map_err(storage)).await
 }

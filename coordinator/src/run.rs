@@ -7,8 +7,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use protocol::msg::TaskOutput;
-use protocol::{KeySpace, WorkerId, decode};
+use protocol::{KeySpace, WorkerId};
 use tokio::sync::{mpsc, watch};
 use zenoh::Session;
 
@@ -17,7 +16,7 @@ use crate::engine::{Engine, EngineConfig, Event};
 use crate::http::HttpConfig;
 use crate::ops::Ctx;
 use crate::serve;
-use crate::store::{OpenOutcome, SledStore};
+use crate::store::{OpenOutcome, SledStore, StoreConfig};
 
 /// Coordinator settings.
 #[derive(Debug, Clone)]
@@ -26,6 +25,8 @@ pub struct CoordinatorConfig {
     pub keys: KeySpace,
     /// Database directory.
     pub db: PathBuf,
+    /// sled's page cache, bytes.
+    pub cache_capacity_bytes: u64,
     /// Scheduling limits.
     pub engine: EngineConfig,
     /// Long-poll length of a claim with no work (ms).
@@ -41,8 +42,9 @@ pub struct CoordinatorConfig {
 /// Why the coordinator stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The database could not be opened even after quarantine.
-    #[error(transparent)]
+    /// The database could not be opened (full disk, permissions, held by another process,
+    /// unusable directory) or read back.
+    #[error("cannot start: {0}")]
     Store(#[from] crate::store::StoreError),
     /// zenoh refused a declaration.
     #[error(transparent)]
@@ -149,49 +151,42 @@ impl Coordinator {
     /// Opens the store, recovers unfinished jobs, declares the queryables and starts the
     /// engine thread and the in-process workers.
     pub async fn start(session: Session, cfg: CoordinatorConfig) -> Result<Coordinator, RunError> {
-        let db = cfg.db.clone();
+        let store_cfg =
+            StoreConfig { dir: cfg.db.clone(), cache_capacity_bytes: cfg.cache_capacity_bytes };
+        let keep = cfg.engine.max_finished_jobs;
         let (store, epoch, recovered) = tokio::task::spawn_blocking(move || -> Result<_, RunError> {
-        let (store, outcome) = SledStore::open(&db)?;
-        if let OpenOutcome::Quarantined(p) = &outcome {
-            tracing::error!(moved_to = %p.display(), "the database was unreadable: started with an empty one");
-        }
-        let epoch = store.next_epoch()?;
-        let mut recovered = Vec::new();
-        for record in store.jobs()? {
-            let results = if record.state.is_terminal() {
-                Vec::new()
-            } else {
-                store
-                    .results_of(&record.id)?
-                    .into_iter()
-                    .filter_map(|(t, bytes)| decode::<TaskOutput>(&bytes).ok().map(|o| (t, o)))
-                    .collect()
-            };
-            recovered.push(Event::Recover { record, results });
-        }
-        Ok((store, epoch, recovered))
-    })
-    .await
-    .map_err(|e| RunError::Internal(e.to_string()))??;
+            let (store, outcome) = SledStore::open(&store_cfg)?;
+            if let OpenOutcome::Quarantined(p) = &outcome {
+                tracing::error!(moved_to = %p.display(), "the database was corrupt: started with an empty one");
+            }
+            let store: crate::store::Store = store;
+            let epoch = store.next_epoch()?;
+            let recovered = actor::load(&store, keep)?;
+            Ok((store, epoch, recovered))
+        })
+        .await
+        .map_err(|e| RunError::Internal(e.to_string()))??;
         let resumed = recovered
             .iter()
             .filter(|e| matches!(e, Event::Recover { record, .. } if !record.state.is_terminal()))
             .count();
         tracing::info!(epoch, resumed, db = %cfg.db.display(), "coordinator starting");
 
+        let origin = Instant::now();
+        let mut engine = Engine::new(cfg.engine.clone(), epoch);
+        for e in recovered {
+            engine.handle(0, e);
+        }
         let (events_tx, events_rx) = mpsc::unbounded_channel();
         let (engine, thread) =
-            actor::spawn(Engine::new(cfg.engine.clone(), epoch), store.clone(), events_tx);
-        for e in recovered {
-            engine.notify(e);
-        }
+            actor::spawn(engine, cfg.engine.clone(), store.clone(), events_tx, origin);
         let ctx = Arc::new(Ctx {
             session: session.clone(),
             keys: cfg.keys.clone(),
             engine: engine.clone(),
             store,
             claim_wait_ms: cfg.claim_wait_ms,
-            origin: Instant::now(),
+            origin,
             events: tokio::sync::broadcast::channel(1024).0,
         });
         let tasks = serve::start(ctx.clone(), events_rx).await?;

@@ -15,7 +15,7 @@ use zenoh::key_expr::KeyExpr;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
-use crate::engine::{Event, Reply};
+use crate::engine::Event;
 use crate::ops::{self, Ctx};
 
 /// zenoh's error type, wrapped once.
@@ -129,21 +129,9 @@ async fn handle_claim(ctx: Arc<Ctx>, q: Query) {
         return;
     };
     let wait_until = ctx.now() + ctx.claim_wait_ms;
-    let r = ctx
-        .engine
-        .call(move |token| Event::Claim {
-            token,
-            worker: req.worker,
-            slots: req.slots,
-            capacity: req.capacity,
-            wait_until,
-        })
-        .await;
-    if let Ok(Reply::Claim(c)) = r {
-        reply(&q, encode(&c)).await;
-    } else {
-        reply(&q, encode(&ClaimReply { leases: Vec::new() })).await;
-    }
+    let r = ctx.engine.claim(req.worker, req.slots, req.capacity, wait_until).await;
+    let c = r.unwrap_or_else(|_| ClaimReply { leases: Vec::new() });
+    reply(&q, encode(&c)).await;
 }
 
 async fn handle_renew(ctx: Arc<Ctx>, q: Query) {
@@ -151,7 +139,7 @@ async fn handle_renew(ctx: Arc<Ctx>, q: Query) {
         let _ = q.reply_err("malformed renew").await;
         return;
     };
-    if let Ok(Reply::Renew(r)) = ctx.engine.call(move |token| Event::Renew { token, req }).await {
+    if let Ok(r) = ctx.engine.renew(req).await {
         reply(&q, encode(&r)).await;
     }
 }
@@ -165,9 +153,10 @@ async fn handle_complete(ctx: Arc<Ctx>, q: Query) {
         }
     };
     // The engine thread replies only after the result is flushed: the reply is the ack.
-    match ctx.engine.call(move |token| Event::Complete { token, req: Box::new(req) }).await {
-        Ok(Reply::Complete(r)) => reply(&q, encode(&r)).await,
-        _ => drop(q),
+    // No reply (the engine stopped, or the result could not be made durable): the worker
+    // retries.
+    if let Ok(r) = ctx.engine.complete(req).await {
+        reply(&q, encode(&r)).await;
     }
 }
 
@@ -195,14 +184,20 @@ async fn handle_cancel(ctx: Arc<Ctx>, q: Query) {
 }
 
 async fn handle_list(ctx: Arc<Ctx>, q: Query) {
-    if let Ok(l) = ops::list(&ctx).await {
-        reply(&q, encode(&l)).await;
+    match ops::list(&ctx).await {
+        Ok(l) => reply(&q, encode(&l)).await,
+        Err(r) => {
+            let _ = q.reply_err(format!("{}: {}", r.code.code(), r.message)).await;
+        }
     }
 }
 
 async fn handle_workers(ctx: Arc<Ctx>, q: Query) {
-    if let Ok(w) = ops::workers(&ctx).await {
-        reply(&q, encode(&w)).await;
+    match ops::workers(&ctx).await {
+        Ok(w) => reply(&q, encode(&w)).await,
+        Err(r) => {
+            let _ = q.reply_err(format!("{}: {}", r.code.code(), r.message)).await;
+        }
     }
 }
 
@@ -231,17 +226,12 @@ async fn handle_grasps(ctx: Arc<Ctx>, q: Query) {
         None => ops::grasp_sets(&ctx, mesh).await.map(|l| encode(&GraspsReply::List(l))),
         Some(p) => match ops::grasp_set_bytes(&ctx, mesh, p.clone()).await {
             Ok(Some(bytes)) => Ok(bytes),
-            Ok(None) => Ok(encode(&GraspsReply::Refused(ops::refused(
-                Refusal::UnknownMesh,
-                format!("no grasp set for mesh {mesh} with params {p}"),
-            )))),
+            Ok(None) => Ok(encode(&GraspsReply::Refused(ops::no_grasp_set(&ctx, mesh, &p).await))),
             Err(e) => Err(e),
         },
     };
     match r {
         Ok(bytes) => reply(&q, bytes).await,
-        Err(_) => {
-            let _ = q.reply_err("storage error").await;
-        }
+        Err(r) => reply(&q, encode(&GraspsReply::Refused(r))).await,
     }
 }

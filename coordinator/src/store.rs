@@ -2,26 +2,82 @@
 //! sets by (mesh hash, params hash), job records and task results. Writes become durable at
 //! [`Storage::flush`]; the coordinator acknowledges nothing before it (group commit).
 //!
-//! Opening is crash-proof: a database that fails to open (corruption, or a panic inside
-//! sled) is moved aside to `<dir>.corrupt-<n>` and a fresh one is created, so a damaged
-//! cache never becomes a crash loop. Everything in it can be recomputed.
+//! Every failure is classified ([`FaultKind`]): a full disk, a permission problem, a lock
+//! held by another process, a missing or unusable directory, corruption, or another I/O
+//! error. Opening refuses to start on all of them but corruption, touching nothing; only a
+//! database that sled reports as corrupt (or panics on) is moved aside to
+//! `<dir>.corrupt-<n>`, and the log says how to restore it.
+//!
+//! After a failed write or flush sled refuses every later write (its global error), so the
+//! store remembers the fault, fails further writes at once with it, and is made usable again
+//! by [`Storage::reopen`] (which the engine thread calls once the cause is gone).
 
+use std::io::{ErrorKind, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError, RwLock};
 
 use planner::mesh::MeshHash;
-use protocol::msg::GraspSetEntry;
+use protocol::msg::{GraspSetEntry, Refusal, Refused};
 use protocol::{JobId, ParamsHash, TaskId, decode, encode};
 use serde::{Deserialize, Serialize};
 
-use crate::engine::JobRecord;
+use crate::engine::{JobRecord, decode_job};
+
+/// The class of a storage failure: decides between refusing, retrying and quarantining.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    /// No space left on the device (ENOSPC, EDQUOT).
+    Full,
+    /// Permission denied or a read-only file system (EACCES, EPERM, EROFS).
+    Denied,
+    /// Another process holds the database's lock (a second coordinator on the same --db).
+    Locked,
+    /// The path exists but is not a directory.
+    NotADirectory,
+    /// The directory's parent does not exist.
+    MissingParent,
+    /// sled reports corrupt data (or panicked reading it).
+    Corrupt,
+    /// Any other I/O error.
+    Io,
+}
+
+/// A classified storage failure, naming the database directory.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}", describe(*kind, path, detail))]
+pub struct Fault {
+    /// Its class.
+    pub kind: FaultKind,
+    /// The database directory.
+    pub path: PathBuf,
+    /// The underlying error, for a person.
+    pub detail: String,
+}
+
+fn describe(kind: FaultKind, path: &Path, detail: &str) -> String {
+    let p = path.display();
+    match kind {
+        FaultKind::Full => format!("no space left on the device holding the database {p}"),
+        FaultKind::Denied => format!("permission denied on the database {p}: {detail}"),
+        FaultKind::Locked => format!(
+            "the database {p} is in use by another process (is a second dnaas-coordinator \
+             running with the same --db?)"
+        ),
+        FaultKind::NotADirectory => format!("the database path {p} is not a directory"),
+        FaultKind::MissingParent => {
+            format!("the parent directory of the database path {p} does not exist")
+        }
+        FaultKind::Corrupt => format!("the database {p} is corrupt: {detail}"),
+        FaultKind::Io => format!("I/O error on the database {p}: {detail}"),
+    }
+}
 
 /// A storage failure.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    /// sled reported an error.
-    #[error("storage: {0}")]
-    Sled(#[from] sled::Error),
+    /// Opening, a write or a flush failed (classified).
+    #[error(transparent)]
+    Fault(Fault),
     /// A stored value does not decode (written by another version?).
     #[error("storage: corrupt value under {key}: {source}")]
     Decode {
@@ -31,9 +87,69 @@ pub enum StoreError {
         #[source]
         source: protocol::CodecError,
     },
-    /// The database directory could not be moved aside or created.
+    /// sled reported an error (classified into a [`Fault`] before it leaves the store).
     #[error("storage: {0}")]
-    Io(#[from] std::io::Error),
+    Sled(#[from] sled::Error),
+}
+
+impl StoreError {
+    /// The class of the failure.
+    pub fn kind(&self) -> FaultKind {
+        match self {
+            StoreError::Fault(f) => f.kind,
+            StoreError::Decode { .. } => FaultKind::Corrupt,
+            StoreError::Sled(e) => classify_sled(e).0,
+        }
+    }
+
+    /// The refusal both surfaces send for it: `storage_full` for a full disk (HTTP 507),
+    /// else `storage_failed` (HTTP 503), both with a retry hint and saying nothing was kept.
+    pub fn refused(&self) -> Refused {
+        let (code, message) = match self.kind() {
+            FaultKind::Full => (
+                Refusal::StorageFull,
+                format!(
+                    "the coordinator's disk is full: nothing was recorded; retry when space \
+                     is freed ({self})"
+                ),
+            ),
+            _ => (Refusal::StorageFailed, format!("storage failed: nothing was recorded ({self})")),
+        };
+        Refused { code, message, retry_after_ms: Some(1000) }
+    }
+}
+
+fn classify_io(e: &std::io::Error) -> FaultKind {
+    match e.raw_os_error() {
+        Some(28) | Some(122) => return FaultKind::Full, // ENOSPC, EDQUOT
+        Some(13) | Some(1) | Some(30) => return FaultKind::Denied, // EACCES, EPERM, EROFS
+        Some(20) => return FaultKind::NotADirectory,    // ENOTDIR
+        _ => {}
+    }
+    match e.kind() {
+        ErrorKind::PermissionDenied | ErrorKind::ReadOnlyFilesystem => FaultKind::Denied,
+        ErrorKind::StorageFull | ErrorKind::QuotaExceeded => FaultKind::Full,
+        ErrorKind::NotADirectory => FaultKind::NotADirectory,
+        ErrorKind::UnexpectedEof | ErrorKind::InvalidData => FaultKind::Corrupt,
+        _ if e.to_string().contains("could not acquire lock") => FaultKind::Locked,
+        _ => FaultKind::Io,
+    }
+}
+
+fn classify_sled(e: &sled::Error) -> (FaultKind, String) {
+    match e {
+        sled::Error::Io(io) => (classify_io(io), io.to_string()),
+        sled::Error::Corruption { at, .. } => {
+            (FaultKind::Corrupt, format!("sled read corrupted data at {at:?}"))
+        }
+        sled::Error::ReportableBug(m) => (FaultKind::Corrupt, format!("sled bug: {m}")),
+        sled::Error::Unsupported(m) => (FaultKind::Io, format!("unsupported: {m}")),
+        sled::Error::CollectionNotFound(_) => (FaultKind::Io, e.to_string()),
+    }
+}
+
+fn fault(kind: FaultKind, path: &Path, detail: impl Into<String>) -> StoreError {
+    StoreError::Fault(Fault { kind, path: path.to_path_buf(), detail: detail.into() })
 }
 
 /// How [`SledStore::open`] went.
@@ -41,7 +157,8 @@ pub enum StoreError {
 pub enum OpenOutcome {
     /// Opened the existing database (or created a new one where none was).
     Opened,
-    /// The existing database was unreadable and moved to this path; a new one was created.
+    /// sled reported the existing database corrupt: it was moved to this path and a new one
+    /// was created.
     Quarantined(PathBuf),
 }
 
@@ -68,8 +185,27 @@ pub struct MeshMeta {
     pub created_ms: u64,
 }
 
-/// The coordinator's database in sled.
-pub struct SledStore {
+/// How to open the database.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoreConfig {
+    /// The database directory (created if absent; its parent must exist).
+    pub dir: PathBuf,
+    /// sled's page cache, bytes (sled's own default is 1 GiB).
+    pub cache_capacity_bytes: u64,
+}
+
+impl StoreConfig {
+    /// The default cache size (64 MiB).
+    pub const DEFAULT_CACHE_BYTES: u64 = 64 << 20;
+
+    /// A config for `dir` with the default cache size.
+    pub fn new(dir: impl Into<PathBuf>) -> StoreConfig {
+        StoreConfig { dir: dir.into(), cache_capacity_bytes: Self::DEFAULT_CACHE_BYTES }
+    }
+}
+
+/// The open sled database and its trees.
+struct Trees {
     db: sled::Db,
     meshes: sled::Tree,
     mesh_meta: sled::Tree,
@@ -79,13 +215,27 @@ pub struct SledStore {
     results: sled::Tree,
 }
 
-fn open_db(path: &Path) -> Result<sled::Db, String> {
-    let path = path.to_path_buf();
-    match std::panic::catch_unwind(move || sled::Config::new().path(path).open()) {
-        Ok(Ok(db)) => Ok(db),
-        Ok(Err(e)) => Err(e.to_string()),
-        Err(_) => Err("sled panicked while opening".to_string()),
+impl Trees {
+    fn open(db: sled::Db) -> Result<Trees, sled::Error> {
+        Ok(Trees {
+            meshes: db.open_tree("meshes")?,
+            mesh_meta: db.open_tree("mesh_meta")?,
+            sets: db.open_tree("grasp_sets")?,
+            set_meta: db.open_tree("grasp_set_meta")?,
+            jobs: db.open_tree("jobs")?,
+            results: db.open_tree("task_results")?,
+            db,
+        })
     }
+}
+
+/// The coordinator's database in sled.
+pub struct SledStore {
+    cfg: StoreConfig,
+    /// `None` between closing a faulted handle and reopening it.
+    trees: RwLock<Option<Trees>>,
+    /// The first write failure since the last (re)open: later writes fail with it at once.
+    fault: Mutex<Option<Fault>>,
 }
 
 fn set_key(mesh: &MeshHash, params: &ParamsHash) -> Vec<u8> {
@@ -102,11 +252,23 @@ fn result_key(task: &TaskId) -> Vec<u8> {
     k
 }
 
+fn results_prefix(job: &JobId) -> Vec<u8> {
+    let mut prefix = job.as_str().as_bytes().to_vec();
+    prefix.push(0);
+    prefix
+}
+
 /// What the coordinator needs of durable storage. [`SledStore`] is the implementation;
 /// tests may wrap it to inject failures. Writes become durable at [`Storage::flush`].
 pub trait Storage: Send + Sync {
     /// Makes every previous write durable.
     fn flush(&self) -> Result<(), StoreError>;
+
+    /// The write failure that made the store refuse writes, until [`Storage::reopen`].
+    fn fault(&self) -> Option<Fault>;
+
+    /// Closes and reopens the database (clearing the fault) when the cause is gone.
+    fn reopen(&self) -> Result<(), StoreError>;
 
     /// Stores a canonical mesh (encoded `MeshBlob`).
     fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError>;
@@ -146,6 +308,12 @@ pub trait Storage: Send + Sync {
     /// Writes a job record.
     fn put_job(&self, job: &JobRecord) -> Result<(), StoreError>;
 
+    /// One job record.
+    fn get_job(&self, job: &JobId) -> Result<Option<JobRecord>, StoreError>;
+
+    /// Removes a job record and its task results (a submission that was never accepted).
+    fn delete_job(&self, job: &JobId) -> Result<(), StoreError>;
+
     /// Every job record.
     fn jobs(&self) -> Result<Vec<JobRecord>, StoreError>;
 
@@ -165,88 +333,212 @@ pub trait Storage: Send + Sync {
 /// A shared handle on the coordinator's storage.
 pub type Store = Arc<dyn Storage>;
 
-impl SledStore {
-    /// Opens (or creates) the database in `dir`, quarantining it if it cannot be opened.
-    pub fn open(dir: &Path) -> Result<(Store, OpenOutcome), StoreError> {
-        let (db, outcome) = match open_db(dir) {
-            Ok(db) => (db, OpenOutcome::Opened),
-            Err(why) => {
-                let mut n = 0;
-                let aside = loop {
-                    let p = PathBuf::from(format!("{}.corrupt-{n}", dir.display()));
-                    if !p.exists() {
-                        break p;
-                    }
-                    n += 1;
-                };
-                tracing::error!(db = %dir.display(), %why, aside = %aside.display(), "database unreadable: quarantined, starting empty");
-                std::fs::rename(dir, &aside)?;
-                let db = open_db(dir).map_err(std::io::Error::other)?;
-                (db, OpenOutcome::Quarantined(aside))
+/// Checks the directory before sled touches it: it exists and is a directory, or it is
+/// absent and its parent exists (then it is created).
+fn prepare_dir(dir: &Path) -> Result<(), StoreError> {
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(fault(FaultKind::NotADirectory, dir, "")),
+        Err(e) if e.kind() == ErrorKind::NotFound => {
+            let parent = match dir.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p,
+                _ => Path::new("."),
+            };
+            if !parent.is_dir() {
+                return Err(fault(FaultKind::MissingParent, dir, ""));
             }
+            std::fs::create_dir(dir).map_err(|e| fault(classify_io(&e), dir, e.to_string()))
+        }
+        Err(e) => Err(fault(classify_io(&e), dir, e.to_string())),
+    }
+}
+
+/// Opens sled, catching its panics (it panics on some damaged files).
+fn open_sled(cfg: &StoreConfig) -> Result<Trees, StoreError> {
+    let c = cfg.clone();
+    let opened = std::panic::catch_unwind(move || {
+        sled::Config::new()
+            .path(&c.dir)
+            .cache_capacity(c.cache_capacity_bytes)
+            .open()
+            .and_then(Trees::open)
+    });
+    match opened {
+        Ok(Ok(t)) => Ok(t),
+        Ok(Err(e)) => {
+            let (kind, detail) = classify_sled(&e);
+            Err(fault(kind, &cfg.dir, detail))
+        }
+        Err(_) => Err(fault(FaultKind::Corrupt, &cfg.dir, "sled panicked while opening it")),
+    }
+}
+
+/// Writes, syncs and removes a small file in `dir`: whether it takes writes at all.
+fn probe_writable(dir: &Path) -> Result<(), std::io::Error> {
+    let p = dir.join(".dnaas-write-probe");
+    let r = std::fs::File::create(&p).and_then(|mut f| {
+        f.write_all(&[0u8; 64 << 10])?;
+        f.sync_all()
+    });
+    let _ = std::fs::remove_file(&p);
+    r
+}
+
+impl SledStore {
+    /// Opens (or creates) the database. Refuses (touching nothing) when the directory is
+    /// unusable, full, not permitted or locked by another process; quarantines it only when
+    /// sled reports corruption.
+    pub fn open(cfg: &StoreConfig) -> Result<(Arc<SledStore>, OpenOutcome), StoreError> {
+        let dir = &cfg.dir;
+        prepare_dir(dir)?;
+        let (trees, outcome) = match open_sled(cfg) {
+            Ok(t) => (t, OpenOutcome::Opened),
+            Err(e) if e.kind() == FaultKind::Corrupt => {
+                // A panic or an I/O error while reading can also come from a full or
+                // read-only disk: quarantine only a directory that takes writes.
+                probe_writable(dir).map_err(|io| fault(classify_io(&io), dir, io.to_string()))?;
+                let aside = quarantine_path(dir);
+                std::fs::rename(dir, &aside)
+                    .map_err(|io| fault(classify_io(&io), dir, io.to_string()))?;
+                tracing::error!(
+                    db = %dir.display(), error = %e, moved_to = %aside.display(),
+                    "the database is corrupt: moved aside, starting with an empty one. To \
+                     restore it, stop the coordinator, move {} away and rename {} back to {}",
+                    dir.display(), aside.display(), dir.display()
+                );
+                prepare_dir(dir)?;
+                (open_sled(cfg)?, OpenOutcome::Quarantined(aside))
+            }
+            Err(e) => return Err(e),
         };
         let store = SledStore {
-            meshes: db.open_tree("meshes")?,
-            mesh_meta: db.open_tree("mesh_meta")?,
-            sets: db.open_tree("grasp_sets")?,
-            set_meta: db.open_tree("grasp_set_meta")?,
-            jobs: db.open_tree("jobs")?,
-            results: db.open_tree("task_results")?,
-            db,
+            cfg: cfg.clone(),
+            trees: RwLock::new(Some(trees)),
+            fault: Mutex::new(None),
         };
         Ok((Arc::new(store), outcome))
+    }
+
+    fn fault_of(&self, e: StoreError) -> StoreError {
+        match e {
+            StoreError::Sled(s) => {
+                let (kind, detail) = classify_sled(&s);
+                fault(kind, &self.cfg.dir, detail)
+            }
+            other => other,
+        }
+    }
+
+    fn read<T>(&self, f: impl FnOnce(&Trees) -> Result<T, StoreError>) -> Result<T, StoreError> {
+        let g = self.trees.read().unwrap_or_else(PoisonError::into_inner);
+        let Some(t) = g.as_ref() else { return Err(self.closed()) };
+        f(t).map_err(|e| self.fault_of(e))
+    }
+
+    fn write<T>(&self, f: impl FnOnce(&Trees) -> Result<T, StoreError>) -> Result<T, StoreError> {
+        if let Some(f) = self.fault() {
+            return Err(StoreError::Fault(f));
+        }
+        let g = self.trees.read().unwrap_or_else(PoisonError::into_inner);
+        let Some(t) = g.as_ref() else { return Err(self.closed()) };
+        let r = f(t).map_err(|e| self.fault_of(e));
+        if let Err(StoreError::Fault(f)) = &r {
+            let mut slot = self.fault.lock().unwrap_or_else(PoisonError::into_inner);
+            if slot.is_none() {
+                tracing::error!(error = %f, "storage write failed: refusing writes until it is reopened");
+                *slot = Some(f.clone());
+            }
+        }
+        r
+    }
+
+    fn closed(&self) -> StoreError {
+        StoreError::Fault(self.fault().unwrap_or_else(|| Fault {
+            kind: FaultKind::Io,
+            path: self.cfg.dir.clone(),
+            detail: "the database is closed".into(),
+        }))
+    }
+}
+
+fn quarantine_path(dir: &Path) -> PathBuf {
+    let mut n = 0;
+    loop {
+        let p = PathBuf::from(format!("{}.corrupt-{n}", dir.display()));
+        if !p.exists() {
+            return p;
+        }
+        n += 1;
     }
 }
 
 impl Storage for SledStore {
-    /// Makes every previous write durable.
     fn flush(&self) -> Result<(), StoreError> {
-        self.db.flush()?;
+        self.write(|t| {
+            t.db.flush()?;
+            Ok(())
+        })
+    }
+
+    fn fault(&self) -> Option<Fault> {
+        self.fault.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    fn reopen(&self) -> Result<(), StoreError> {
+        let mut g = self.trees.write().unwrap_or_else(PoisonError::into_inner);
+        // sled's file lock is per open file: the old handle must be gone before reopening.
+        *g = None;
+        // A directory that takes no writes cannot be reopened usefully.
+        probe_writable(&self.cfg.dir)
+            .map_err(|io| fault(classify_io(&io), &self.cfg.dir, io.to_string()))?;
+        let t = open_sled(&self.cfg)?;
+        *g = Some(t);
+        *self.fault.lock().unwrap_or_else(PoisonError::into_inner) = None;
         Ok(())
     }
 
-    /// Stores a canonical mesh (encoded `MeshBlob`).
     fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
-        self.meshes.insert(hash.0, blob)?;
-        Ok(())
+        self.write(|t| {
+            t.meshes.insert(hash.0, blob)?;
+            Ok(())
+        })
     }
 
-    /// Stores the listing facts of a mesh, unless it has them already (keeps `created_ms`).
     fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
-        let _ = self.mesh_meta.compare_and_swap(hash.0, None::<&[u8]>, Some(encode(meta)))?;
-        Ok(())
+        self.write(|t| {
+            let _ = t.mesh_meta.compare_and_swap(hash.0, None::<&[u8]>, Some(encode(meta)))?;
+            Ok(())
+        })
     }
 
-    /// Every stored mesh with its listing facts (`None` for meshes stored without them).
     fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
-        let mut out = Vec::new();
-        for k in self.meshes.iter().keys() {
-            let k = k?;
-            let Ok(bytes) = <[u8; 32]>::try_from(k.as_ref()) else { continue };
-            let hash = MeshHash(bytes);
-            let meta = match self.mesh_meta.get(hash.0)? {
-                Some(v) => Some(decode(&v).map_err(|source| StoreError::Decode {
-                    key: format!("mesh_meta/{hash}"),
-                    source,
-                })?),
-                None => None,
-            };
-            out.push((hash, meta));
-        }
-        Ok(out)
+        self.read(|t| {
+            let mut out = Vec::new();
+            for k in t.meshes.iter().keys() {
+                let k = k?;
+                let Ok(bytes) = <[u8; 32]>::try_from(k.as_ref()) else { continue };
+                let hash = MeshHash(bytes);
+                let meta = match t.mesh_meta.get(hash.0)? {
+                    Some(v) => Some(decode(&v).map_err(|source| StoreError::Decode {
+                        key: format!("mesh_meta/{hash}"),
+                        source,
+                    })?),
+                    None => None,
+                };
+                out.push((hash, meta));
+            }
+            Ok(out)
+        })
     }
 
-    /// Whether a mesh is stored.
     fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
-        Ok(self.meshes.contains_key(hash.0)?)
+        self.read(|t| Ok(t.meshes.contains_key(hash.0)?))
     }
 
-    /// The encoded `MeshBlob` of `hash`.
     fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.meshes.get(hash.0)?.map(|v| v.to_vec()))
+        self.read(|t| Ok(t.meshes.get(hash.0)?.map(|v| v.to_vec())))
     }
 
-    /// Stores a finished grasp set (encoded `GraspSet`).
     fn put_grasp_set(
         &self,
         mesh: &MeshHash,
@@ -255,99 +547,160 @@ impl Storage for SledStore {
         created_ms: u64,
         set: &[u8],
     ) -> Result<(), StoreError> {
-        let k = set_key(mesh, params);
-        self.sets.insert(&k, set)?;
-        self.set_meta.insert(&k, encode(&SetMeta { job: job.clone(), created_ms }))?;
-        Ok(())
+        self.write(|t| {
+            let k = set_key(mesh, params);
+            t.sets.insert(&k, set)?;
+            t.set_meta.insert(&k, encode(&SetMeta { job: job.clone(), created_ms }))?;
+            Ok(())
+        })
     }
 
-    /// The encoded `GraspSet` for (mesh, params).
     fn get_grasp_set(
         &self,
         mesh: &MeshHash,
         params: &ParamsHash,
     ) -> Result<Option<Vec<u8>>, StoreError> {
-        Ok(self.sets.get(set_key(mesh, params))?.map(|v| v.to_vec()))
+        self.read(|t| Ok(t.sets.get(set_key(mesh, params))?.map(|v| v.to_vec())))
     }
 
-    /// The grasp sets cached for `mesh`.
     fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError> {
-        let mut out = Vec::new();
-        for kv in self.set_meta.scan_prefix(mesh.0) {
-            let (k, v) = kv?;
-            let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else {
-                continue;
-            };
-            let Ok(params_hash) = ParamsHash::new(params_hash) else { continue };
-            let meta: SetMeta = decode(&v)
-                .map_err(|source| StoreError::Decode { key: "grasp_set_meta".into(), source })?;
-            out.push(GraspSetEntry { params_hash, job: meta.job, created_ms: meta.created_ms });
-        }
-        Ok(out)
+        self.read(|t| {
+            let mut out = Vec::new();
+            for kv in t.set_meta.scan_prefix(mesh.0) {
+                let (k, v) = kv?;
+                let Ok(params_hash) = std::str::from_utf8(&k[32..]).map(str::to_string) else {
+                    continue;
+                };
+                let Ok(params_hash) = ParamsHash::new(params_hash) else { continue };
+                let meta: SetMeta = decode(&v).map_err(|source| StoreError::Decode {
+                    key: "grasp_set_meta".into(),
+                    source,
+                })?;
+                out.push(GraspSetEntry { params_hash, job: meta.job, created_ms: meta.created_ms });
+            }
+            Ok(out)
+        })
     }
 
-    /// Writes a job record.
     fn put_job(&self, job: &JobRecord) -> Result<(), StoreError> {
-        self.jobs.insert(job.id.as_str().as_bytes(), encode(job))?;
-        Ok(())
+        self.write(|t| {
+            t.jobs.insert(job.id.as_str().as_bytes(), encode(job))?;
+            Ok(())
+        })
     }
 
-    /// Every job record.
+    fn get_job(&self, job: &JobId) -> Result<Option<JobRecord>, StoreError> {
+        self.read(|t| match t.jobs.get(job.as_str().as_bytes())? {
+            None => Ok(None),
+            Some(v) => decode_job(&v)
+                .map(Some)
+                .map_err(|source| StoreError::Decode { key: format!("jobs/{job}"), source }),
+        })
+    }
+
+    fn delete_job(&self, job: &JobId) -> Result<(), StoreError> {
+        self.write(|t| {
+            t.jobs.remove(job.as_str().as_bytes())?;
+            let keys: Vec<_> =
+                t.results.scan_prefix(results_prefix(job)).keys().collect::<Result<_, _>>()?;
+            for k in keys {
+                t.results.remove(k)?;
+            }
+            Ok(())
+        })
+    }
+
     fn jobs(&self) -> Result<Vec<JobRecord>, StoreError> {
-        let mut out = Vec::new();
-        for kv in self.jobs.iter() {
-            let (k, v) = kv?;
-            let rec: JobRecord = decode(&v).map_err(|source| StoreError::Decode {
-                key: format!("jobs/{}", String::from_utf8_lossy(&k)),
-                source,
-            })?;
-            out.push(rec);
-        }
-        Ok(out)
+        self.read(|t| {
+            let mut out = Vec::new();
+            for kv in t.jobs.iter() {
+                let (k, v) = kv?;
+                let rec = decode_job(&v).map_err(|source| StoreError::Decode {
+                    key: format!("jobs/{}", String::from_utf8_lossy(&k)),
+                    source,
+                })?;
+                out.push(rec);
+            }
+            Ok(out)
+        })
     }
 
-    /// Stores the encoded result of `task`.
     fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
-        self.results.insert(result_key(task), output)?;
-        Ok(())
+        self.write(|t| {
+            t.results.insert(result_key(task), output)?;
+            Ok(())
+        })
     }
 
-    /// Every stored result of `job`, as `(task, encoded output)`.
     fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
-        let mut prefix = job.as_str().as_bytes().to_vec();
-        prefix.push(0);
-        let mut out = Vec::new();
-        for kv in self.results.scan_prefix(&prefix) {
-            let (k, v) = kv?;
-            let task: TaskId = decode(&k[prefix.len()..])
-                .map_err(|source| StoreError::Decode { key: "task_results".into(), source })?;
-            out.push((task, v.to_vec()));
-        }
-        Ok(out)
+        self.read(|t| {
+            let prefix = results_prefix(job);
+            let mut out = Vec::new();
+            for kv in t.results.scan_prefix(&prefix) {
+                let (k, v) = kv?;
+                let task: TaskId = decode(&k[prefix.len()..])
+                    .map_err(|source| StoreError::Decode { key: "task_results".into(), source })?;
+                out.push((task, v.to_vec()));
+            }
+            Ok(out)
+        })
     }
 
-    /// Drops the task results of a finished job (its grasp set is stored).
     fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
-        let mut prefix = job.as_str().as_bytes().to_vec();
-        prefix.push(0);
-        let keys: Vec<_> = self.results.scan_prefix(&prefix).keys().collect::<Result<_, _>>()?;
-        for k in keys {
-            self.results.remove(k)?;
-        }
-        Ok(())
+        self.write(|t| {
+            let keys: Vec<_> =
+                t.results.scan_prefix(results_prefix(job)).keys().collect::<Result<_, _>>()?;
+            for k in keys {
+                t.results.remove(k)?;
+            }
+            Ok(())
+        })
     }
 
-    /// A persistent counter, incremented and flushed: the coordinator's epoch.
     fn next_epoch(&self) -> Result<u32, StoreError> {
-        let old = self
-            .db
-            .get("epoch")?
-            .and_then(|v| v.as_ref().try_into().ok())
-            .map(u32::from_le_bytes)
-            .unwrap_or(0);
-        let new = old.wrapping_add(1);
-        self.db.insert("epoch", &new.to_le_bytes())?;
-        self.flush()?;
-        Ok(new)
+        self.write(|t| {
+            let old =
+                t.db.get("epoch")?
+                    .and_then(|v| v.as_ref().try_into().ok())
+                    .map(u32::from_le_bytes)
+                    .unwrap_or(0);
+            let new = old.wrapping_add(1);
+            t.db.insert("epoch", &new.to_le_bytes())?;
+            t.db.flush()?;
+            Ok(new)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Opening: which failures refuse and which quarantine.
+
+    use super::*;
+
+    #[test]
+    fn a_second_open_of_a_locked_database_is_refused_and_moves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = StoreConfig::new(dir.path().join("db"));
+        let (first, _) = SledStore::open(&cfg).unwrap();
+        first.next_epoch().unwrap();
+        let e = SledStore::open(&cfg).err().expect("a second open must fail");
+        assert_eq!(e.kind(), FaultKind::Locked, "{e}");
+        assert!(e.to_string().contains(&cfg.dir.display().to_string()), "{e}");
+        assert!(!dir.path().join("db.corrupt-0").exists(), "the live database was moved aside");
+        assert_eq!(first.next_epoch().unwrap(), 2, "the first handle lost its database");
+    }
+
+    #[test]
+    fn a_missing_parent_or_a_file_path_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = SledStore::open(&StoreConfig::new(dir.path().join("no/such/db"))).err().unwrap();
+        assert_eq!(e.kind(), FaultKind::MissingParent, "{e}");
+        assert!(!dir.path().join("no").exists());
+        let file = dir.path().join("file");
+        std::fs::write(&file, b"x").unwrap();
+        let e = SledStore::open(&StoreConfig::new(&file)).err().unwrap();
+        assert_eq!(e.kind(), FaultKind::NotADirectory, "{e}");
+        assert_eq!(std::fs::read(&file).unwrap(), b"x");
     }
 }

@@ -62,8 +62,16 @@ pub enum Refusal {
     QueueFull,
     /// The message could not be decoded.
     BadRequest,
-    /// The coordinator failed internally (storage).
+    /// The coordinator failed internally.
     Internal,
+    /// The disk holding the coordinator's database is full: nothing was recorded; retry
+    /// once space is freed (the coordinator recovers by itself).
+    StorageFull,
+    /// The coordinator's database failed (an I/O error other than a full disk): nothing was
+    /// recorded; the coordinator reopens it and replays, so retrying later may succeed.
+    StorageFailed,
+    /// The mesh is stored but no grasp set is cached for these params.
+    UnknownGraspSet,
 }
 
 impl Refusal {
@@ -77,6 +85,9 @@ impl Refusal {
             Refusal::QueueFull => "queue_full",
             Refusal::BadRequest => "bad_request",
             Refusal::Internal => "internal",
+            Refusal::StorageFull => "storage_full",
+            Refusal::StorageFailed => "storage_failed",
+            Refusal::UnknownGraspSet => "unknown_grasp_set",
         }
     }
 }

@@ -103,6 +103,10 @@ pub struct Cluster {
     pub coordinator: Option<Child>,
     /// Worker processes.
     pub workers: Vec<Child>,
+    /// The coordinator's `--db` (default: `db` in the temporary folder).
+    pub db: PathBuf,
+    /// Serve HTTP on this loopback port (default: no HTTP).
+    pub http_port: Option<u16>,
     coordinator_args: Vec<String>,
 }
 
@@ -115,11 +119,15 @@ impl Default for Cluster {
 impl Cluster {
     /// An empty cluster (nothing started).
     pub fn new() -> Cluster {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let db = dir.path().join("db");
         Cluster {
-            dir: tempfile::tempdir().expect("tempdir"),
+            dir,
             port: free_port(),
             coordinator: None,
             workers: Vec::new(),
+            db,
+            http_port: None,
             coordinator_args: Vec::new(),
         }
     }
@@ -147,12 +155,15 @@ impl Cluster {
             .append(true)
             .open(self.path("coordinator.log"))
             .expect("log");
-        let child = Command::new(bin("dnaas-coordinator"))
-            .arg("--listen")
-            .arg(self.endpoint())
-            .arg("--no-http")
+        let mut cmd = Command::new(bin("dnaas-coordinator"));
+        cmd.arg("--listen").arg(self.endpoint());
+        match self.http_port {
+            Some(p) => cmd.arg("--http").arg(format!("127.0.0.1:{p}")),
+            None => cmd.arg("--no-http"),
+        };
+        let child = cmd
             .arg("--db")
-            .arg(self.path("db"))
+            .arg(&self.db)
             .args(&self.coordinator_args)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())

@@ -15,6 +15,7 @@ use planner::sample::Candidate;
 use protocol::TaskStage;
 use protocol::msg::{StageProgress, TaskOutput, TaskSpec};
 
+use super::stage::Stage;
 use super::types::JobKind;
 
 /// Why a result was not accepted into the job.
@@ -36,8 +37,8 @@ pub(crate) struct Pipeline {
     robust_results: BTreeMap<u32, Vec<RobustQuality>>,
     free: Vec<(u32, f64)>,
     noop_done: u32,
-    /// Progress: (stage, done, total).
-    progress: BTreeMap<&'static str, (u32, u32)>,
+    /// Progress: stage -> (done, total).
+    progress: BTreeMap<Stage, (u32, u32)>,
 }
 
 /// What the job needs next after a result.
@@ -49,18 +50,6 @@ pub(crate) enum Next {
     Tasks(Vec<(TaskStage, u32, TaskSpec)>),
     /// The job is finished; a planning job yields its grasp set.
     Finished(Option<Box<GraspSet>>),
-}
-
-const STAGES: [&str; 4] = ["prepare", "sample", "collide", "robust"];
-
-fn stage_name(s: TaskStage) -> &'static str {
-    match s {
-        TaskStage::Prepare => "prepare",
-        TaskStage::Sample(_) => "sample",
-        TaskStage::Collide => "collide",
-        TaskStage::Robust => "robust",
-        TaskStage::Noop => "noop",
-    }
 }
 
 impl Pipeline {
@@ -86,7 +75,7 @@ impl Pipeline {
     pub(crate) fn start(&mut self) -> Vec<(TaskStage, u32, TaskSpec)> {
         match &self.kind {
             JobKind::Plan { mesh, params, .. } => {
-                self.progress.insert("prepare", (0, 1));
+                self.progress.insert(Stage::Prepare, (0, 1));
                 vec![(
                     TaskStage::Prepare,
                     0,
@@ -94,7 +83,7 @@ impl Pipeline {
                 )]
             }
             JobKind::Noop { tasks } => {
-                self.progress.insert("noop", (0, *tasks));
+                self.progress.insert(Stage::Noop, (0, *tasks));
                 (0..*tasks).map(|c| (TaskStage::Noop, c, TaskSpec::Noop)).collect()
             }
         }
@@ -102,24 +91,15 @@ impl Pipeline {
 
     /// Per-stage progress in pipeline order.
     pub(crate) fn progress(&self) -> Vec<StageProgress> {
-        let mut out: Vec<StageProgress> = STAGES
+        // The map is ordered by `Stage`, which is pipeline order.
+        self.progress
             .iter()
-            .filter_map(|s| {
-                self.progress.get(s).map(|(d, t)| StageProgress {
-                    stage: s.to_string(),
-                    done: *d,
-                    total: *t,
-                })
-            })
-            .collect();
-        if let Some((d, t)) = self.progress.get("noop") {
-            out.push(StageProgress { stage: "noop".into(), done: *d, total: *t });
-        }
-        out
+            .map(|(s, (d, t))| StageProgress { stage: s.name().to_string(), done: *d, total: *t })
+            .collect()
     }
 
     fn bump(&mut self, stage: TaskStage) {
-        if let Some(e) = self.progress.get_mut(stage_name(stage)) {
+        if let Some(e) = self.progress.get_mut(&Stage::of(stage)) {
             e.0 += 1;
         }
     }
@@ -221,7 +201,7 @@ impl Pipeline {
         let size = self.chunking.points_per_chunk.max(1) as u64;
         let chunks = n.div_ceil(size);
         self.round_total = chunks as u32;
-        let e = self.progress.entry("sample").or_insert((0, 0));
+        let e = self.progress.entry(Stage::Sample).or_insert((0, 0));
         e.1 += chunks as u32;
         (0..chunks)
             .map(|c| {
@@ -244,7 +224,7 @@ impl Pipeline {
             self.sampling.pool.iter().enumerate().map(|(i, g)| (i as u32, *g)).collect();
         self.collide_items =
             items.chunks(self.chunking.collide_per_chunk.max(1)).map(<[_]>::to_vec).collect();
-        self.progress.insert("collide", (0, self.collide_items.len() as u32));
+        self.progress.insert(Stage::Collide, (0, self.collide_items.len() as u32));
         if self.collide_items.is_empty() {
             return self.robust_tasks();
         }
@@ -289,7 +269,7 @@ impl Pipeline {
             .collect();
         self.robust_inputs =
             inputs.chunks(self.chunking.robust_per_chunk.max(1)).map(<[_]>::to_vec).collect();
-        self.progress.insert("robust", (0, self.robust_inputs.len() as u32));
+        self.progress.insert(Stage::Robust, (0, self.robust_inputs.len() as u32));
         if self.robust_inputs.is_empty() {
             return self.finish(&mesh, &params);
         }

@@ -1,7 +1,7 @@
 //! The scheduling engine: a pure state machine (events in, commands out) that owns every
 //! job, task, lease and worker of the coordinator. It reads no clock (every event carries
 //! `now`), does no I/O and never blocks, so it is tested without Zenoh or sled
-//! (`engine/tests.rs`), and the runtime (`runtime.rs`) only moves bytes.
+//! (`engine/tests.rs`), and the actor thread (`actor.rs`) only moves bytes.
 //!
 //! The queue (DESIGN.md §4): tasks wait in a FIFO; a claim takes up to its free slots or
 //! parks until work arrives or its long-poll deadline passes; a lease carries an attempt
@@ -9,29 +9,39 @@
 //! is accepted only from the current attempt; expired leases and failed attempts are
 //! retried with exponential backoff up to `max_attempts`; a non-retryable failure fails the
 //! job at once.
+//!
+//! Bounded state: at most `max_active_jobs` jobs queued or running; finished jobs leave the
+//! engine after `finished_retention_ms` or beyond `max_finished_jobs` (their records stay in
+//! the store); leases are indexed per worker; parked claims and remembered workers are
+//! capped. Every handler below is one event.
 
 mod job;
+mod stage;
 #[cfg(test)]
 mod tests;
 mod types;
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use protocol::msg::{
     ClaimReply, CompleteReply, CompleteRequest, JobEvent, JobList, JobState, JobStatus, Lease,
-    Refusal, Refused, RenewReply, StatusReply, SubmitReply, TaskOutcome, TaskOutput, TaskSpec,
-    WorkerInfo, WorkerList,
+    Refusal, Refused, RenewReply, RenewRequest, StatusReply, SubmitReply, TaskOutcome, TaskOutput,
+    TaskSpec, WorkerInfo, WorkerList,
 };
 use protocol::{JobId, ParamsHash, TaskId, TaskStage, WorkerId};
 
 use job::{Next, Pipeline};
-pub use types::{Command, EngineConfig, Event, JobKind, JobRecord, Reply, Token};
+pub use stage::Stage;
+pub use types::{Command, EngineConfig, Event, JobKind, JobRecord, Reply, Token, decode_job};
+
+/// Where a lease's expiry sits in the deadline index.
+type DeadlineKey = (u64, u64);
 
 #[derive(Debug, Clone, PartialEq)]
 enum TaskState {
     Ready,
     Delayed { until: u64 },
-    Leased { worker: WorkerId, attempt: u32, deadline: u64 },
+    Leased { worker: WorkerId, attempt: u32, deadline: DeadlineKey },
     Done,
 }
 
@@ -41,7 +51,6 @@ struct Task {
     state: TaskState,
     leases: u32,
     failures: u32,
-    last_error: Option<String>,
     /// The attempt whose result was accepted (a repeat of it is a duplicate, any other
     /// attempt's result is stale).
     done_attempt: Option<u32>,
@@ -52,10 +61,12 @@ struct Job {
     record: JobRecord,
     pipeline: Pipeline,
     tasks: BTreeMap<(TaskStage, u32), Task>,
+    /// Submission order (the list's order).
+    seq: u64,
     /// Engine time of submission (or of recovery).
     started: u64,
     /// Engine time at which each stage's last result arrived.
-    stage_done: BTreeMap<&'static str, u64>,
+    stage_done: BTreeMap<Stage, u64>,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -63,6 +74,8 @@ struct Worker {
     alive: bool,
     capacity: u32,
     completed: u64,
+    /// Its current leases (the per-worker index).
+    leases: BTreeSet<TaskId>,
 }
 
 #[derive(Debug)]
@@ -79,10 +92,13 @@ pub struct Engine {
     cfg: EngineConfig,
     epoch: u32,
     jobs: BTreeMap<JobId, Job>,
-    order: Vec<JobId>,
+    /// Jobs in memory by submission order.
+    order: BTreeMap<u64, JobId>,
+    /// Finished jobs in memory, in the order they finished: `(engine time, job)`.
+    finished: VecDeque<(u64, JobId)>,
     ready: VecDeque<TaskId>,
     delayed: BTreeMap<(u64, u64), TaskId>,
-    deadlines: BTreeMap<(u64, u64), (TaskId, u32)>,
+    deadlines: BTreeMap<DeadlineKey, (TaskId, u32)>,
     parked: VecDeque<ParkedClaim>,
     workers: BTreeMap<WorkerId, Worker>,
     seq: u64,
@@ -93,6 +109,14 @@ fn key(t: &TaskId) -> (TaskStage, u32) {
     (t.stage, t.chunk)
 }
 
+fn refused(code: Refusal, message: impl Into<String>) -> Refused {
+    Refused { code, message: message.into(), retry_after_ms: None }
+}
+
+fn unknown_job(job: &JobId) -> StatusReply {
+    StatusReply::Refused(refused(Refusal::UnknownJob, format!("no job {job}")))
+}
+
 impl Engine {
     /// A new engine; `epoch` must grow across coordinator restarts (it fences stale leases).
     pub fn new(cfg: EngineConfig, epoch: u32) -> Engine {
@@ -100,7 +124,8 @@ impl Engine {
             cfg,
             epoch,
             jobs: BTreeMap::new(),
-            order: Vec::new(),
+            order: BTreeMap::new(),
+            finished: VecDeque::new(),
             ready: VecDeque::new(),
             delayed: BTreeMap::new(),
             deadlines: BTreeMap::new(),
@@ -118,16 +143,12 @@ impl Engine {
 
     /// Jobs queued or running.
     pub fn active_jobs(&self) -> usize {
-        self.jobs.values().filter(|j| !j.record.state.is_terminal()).count()
+        self.jobs.len() - self.finished.len()
     }
 
-    /// Tasks waiting for a worker (ready or in backoff).
-    pub fn queued_tasks(&self) -> usize {
-        self.jobs
-            .values()
-            .flat_map(|j| j.tasks.values())
-            .filter(|t| matches!(t.state, TaskState::Ready | TaskState::Delayed { .. }))
-            .count()
+    /// Jobs held in memory (active and recently finished).
+    pub fn jobs_in_memory(&self) -> usize {
+        self.jobs.len()
     }
 
     /// The earliest time at which [`Engine::tick`] has something to do.
@@ -135,7 +156,8 @@ impl Engine {
         let a = self.delayed.keys().next().map(|k| k.0);
         let b = self.deadlines.keys().next().map(|k| k.0);
         let c = self.parked.iter().map(|p| p.wait_until).min();
-        [a, b, c].into_iter().flatten().min()
+        let d = self.finished.front().map(|(t, _)| t + self.cfg.finished_retention_ms);
+        [a, b, c, d].into_iter().flatten().min()
     }
 
     fn next_seq(&mut self) -> u64 {
@@ -147,105 +169,29 @@ impl Engine {
         self.out.push(Command::Reply { token, reply });
     }
 
-    fn refused(code: Refusal, message: impl Into<String>) -> Refused {
-        Refused { code, message: message.into(), retry_after_ms: None }
-    }
-
     /// Handles one event at time `now` (ms; any monotonic origin shared by all events).
     pub fn handle(&mut self, now: u64, event: Event) {
         match event {
-            Event::Submit { token, record } => self.submit(now, token, record),
+            Event::Submit { token, record } => self.on_submit(now, token, record),
             Event::Claim { token, worker, slots, capacity, wait_until } => {
-                let w = self.workers.entry(worker.clone()).or_default();
-                w.alive = true;
-                w.capacity = capacity;
-                let leases = self.lease(now, &worker, slots);
-                if leases.is_empty() && wait_until > now {
-                    self.parked.push_back(ParkedClaim { token, worker, slots, wait_until });
-                } else {
-                    self.reply(token, Reply::Claim(ClaimReply { leases }));
-                }
+                self.on_claim(now, token, worker, slots, capacity, wait_until)
             }
-            Event::Renew { token, req } => {
-                let valid = req
-                    .leases
-                    .iter()
-                    .map(|(t, attempt)| self.renew_one(now, &req.worker, t, *attempt))
-                    .collect();
-                self.reply(token, Reply::Renew(RenewReply { valid }));
-            }
-            Event::Complete { token, req } => {
-                let r = self.complete(now, *req);
-                self.reply(token, Reply::Complete(r));
-            }
-            Event::Cancel { token, job } => {
-                let reply = match self.jobs.get_mut(&job) {
-                    None => StatusReply::Refused(Self::refused(
-                        Refusal::UnknownJob,
-                        format!("no job {job}"),
-                    )),
-                    Some(j) => {
-                        if !j.record.state.is_terminal() {
-                            j.record.state = JobState::Cancelled;
-                            j.record.error = Some("cancelled by a user".into());
-                            let rec = j.record.clone();
-                            self.out.push(Command::PersistJob(rec));
-                            self.out.push(Command::Publish {
-                                job: job.clone(),
-                                event: JobEvent::Cancelled,
-                            });
-                        }
-                        StatusReply::Status(self.status_of(&job))
-                    }
-                };
-                self.reply(token, Reply::Status(reply));
-            }
-            Event::Status { token, job } => {
-                let reply = if self.jobs.contains_key(&job) {
-                    StatusReply::Status(self.status_of(&job))
-                } else {
-                    StatusReply::Refused(Self::refused(
-                        Refusal::UnknownJob,
-                        format!("no job {job}"),
-                    ))
-                };
-                self.reply(token, Reply::Status(reply));
-            }
-            Event::List { token } => {
-                let jobs = self
-                    .order
-                    .iter()
-                    .rev()
-                    .take(200)
-                    .filter(|j| self.jobs.contains_key(*j))
-                    .map(|j| self.status_of(j))
-                    .collect();
-                self.reply(token, Reply::List(JobList { jobs }));
-            }
-            Event::Workers { token } => {
-                let workers = self
-                    .workers
-                    .iter()
-                    .map(|(id, w)| WorkerInfo {
-                        worker: id.clone(),
-                        alive: w.alive,
-                        capacity: w.capacity,
-                        busy: self.busy_of(id),
-                        completed: w.completed,
-                    })
-                    .collect();
-                self.reply(token, Reply::Workers(WorkerList { workers }));
-            }
-            Event::WorkerUp(w) => {
-                self.workers.entry(w).or_default().alive = true;
-            }
-            Event::WorkerDown(w) => self.worker_down(now, &w),
-            Event::Recover { record, results } => self.recover(now, record, results),
+            Event::Renew { token, req } => self.on_renew(now, token, req),
+            Event::Complete { token, req } => self.on_complete(now, token, *req),
+            Event::Cancel { token, job } => self.on_cancel(now, token, job),
+            Event::Status { token, job } => self.on_status(token, job),
+            Event::List { token } => self.on_list(token),
+            Event::Workers { token } => self.on_workers(token),
+            Event::WorkerUp(w) => self.on_worker_up(w),
+            Event::WorkerDown(w) => self.on_worker_down(now, w),
+            Event::Recover { record, results } => self.on_recover(now, record, results),
         }
         self.serve_parked(now);
+        self.evict_finished(now);
     }
 
-    /// Expires leases, releases backoffs and answers long-polls whose time has come.
+    /// Expires leases, releases backoffs, answers long-polls whose time has come and lets
+    /// finished jobs past their retention leave.
     pub fn tick(&mut self, now: u64) {
         while let Some((&(t, s), _)) = self.delayed.iter().next() {
             if t > now {
@@ -259,12 +205,12 @@ impl Engine {
                 self.ready.push_back(task);
             }
         }
-        while let Some((&(t, s), _)) = self.deadlines.iter().next() {
-            if t > now {
+        while let Some((&k, _)) = self.deadlines.iter().next() {
+            if k.0 > now {
                 break;
             }
-            let Some((task, attempt)) = self.deadlines.remove(&(t, s)) else { break };
-            let expired = matches!(self.task(&task).map(|e| &e.state), Some(TaskState::Leased { attempt: a, deadline, .. }) if *a == attempt && *deadline <= now);
+            let Some((task, attempt)) = self.deadlines.remove(&k) else { break };
+            let expired = matches!(self.task(&task).map(|e| &e.state), Some(TaskState::Leased { attempt: a, deadline, .. }) if *a == attempt && *deadline == k);
             if expired {
                 tracing::warn!(task = %task, attempt, "lease expired");
                 self.fail_attempt(
@@ -283,6 +229,153 @@ impl Engine {
             let Some(p) = self.parked.pop_front() else { break };
             self.reply(p.token, Reply::Claim(ClaimReply { leases: Vec::new() }));
         }
+        self.evict_finished(now);
+    }
+
+    fn on_submit(&mut self, now: u64, token: Token, record: JobRecord) {
+        let reply = self.submit(now, record);
+        self.reply(token, Reply::Submit(reply));
+    }
+
+    fn on_claim(
+        &mut self,
+        now: u64,
+        token: Token,
+        worker: WorkerId,
+        slots: u32,
+        capacity: u32,
+        wait_until: u64,
+    ) {
+        let w = self.workers.entry(worker.clone()).or_default();
+        w.alive = true;
+        w.capacity = capacity;
+        let leases = self.lease(now, &worker, slots);
+        if leases.is_empty() && wait_until > now && self.parked.len() < self.cfg.max_parked_claims {
+            self.parked.push_back(ParkedClaim { token, worker, slots, wait_until });
+        } else {
+            self.reply(token, Reply::Claim(ClaimReply { leases }));
+        }
+    }
+
+    fn on_renew(&mut self, now: u64, token: Token, req: RenewRequest) {
+        let valid = req
+            .leases
+            .iter()
+            .map(|(t, attempt)| self.renew_one(now, &req.worker, t, *attempt))
+            .collect();
+        self.reply(token, Reply::Renew(RenewReply { valid }));
+    }
+
+    fn on_complete(&mut self, now: u64, token: Token, req: CompleteRequest) {
+        let r = self.complete(now, req);
+        self.reply(token, Reply::Complete(r));
+    }
+
+    fn on_cancel(&mut self, now: u64, token: Token, job: JobId) {
+        let reply = match self.jobs.get_mut(&job) {
+            None => unknown_job(&job),
+            Some(j) => {
+                if !j.record.state.is_terminal() {
+                    j.record.state = JobState::Cancelled;
+                    j.record.error = Some("cancelled by a user".into());
+                    self.end_job(now, &job);
+                    self.out
+                        .push(Command::Publish { job: job.clone(), event: JobEvent::Cancelled });
+                }
+                StatusReply::Status(self.status_of(&job))
+            }
+        };
+        self.reply(token, Reply::Status(reply));
+    }
+
+    fn on_status(&mut self, token: Token, job: JobId) {
+        let reply = if self.jobs.contains_key(&job) {
+            StatusReply::Status(self.status_of(&job))
+        } else {
+            unknown_job(&job)
+        };
+        self.reply(token, Reply::Status(reply));
+    }
+
+    fn on_list(&mut self, token: Token) {
+        let jobs = self.order.values().rev().take(200).map(|j| self.status_of(j)).collect();
+        self.reply(token, Reply::List(JobList { jobs }));
+    }
+
+    fn on_workers(&mut self, token: Token) {
+        let workers = self
+            .workers
+            .iter()
+            .map(|(id, w)| WorkerInfo {
+                worker: id.clone(),
+                alive: w.alive,
+                capacity: w.capacity,
+                busy: w.leases.len() as u32,
+                completed: w.completed,
+            })
+            .collect();
+        self.reply(token, Reply::Workers(WorkerList { workers }));
+    }
+
+    fn on_worker_up(&mut self, worker: WorkerId) {
+        self.workers.entry(worker).or_default().alive = true;
+        self.forget_departed_workers();
+    }
+
+    fn on_worker_down(&mut self, now: u64, worker: WorkerId) {
+        let Some(w) = self.workers.get_mut(&worker) else { return };
+        w.alive = false;
+        let grace = now + self.cfg.worker_grace_ms;
+        let held: Vec<TaskId> = w.leases.iter().cloned().collect();
+        for t in held {
+            let seq = self.next_seq();
+            let moved = match self.task_mut(&t).map(|e| &mut e.state) {
+                Some(TaskState::Leased { attempt, deadline, .. }) if deadline.0 > grace => {
+                    Some((std::mem::replace(deadline, (grace, seq)), *attempt))
+                }
+                _ => None,
+            };
+            if let Some((old, a)) = moved {
+                self.deadlines.remove(&old);
+                self.deadlines.insert((grace, seq), (t, a));
+            }
+        }
+        self.forget_departed_workers();
+    }
+
+    fn on_recover(&mut self, now: u64, record: JobRecord, mut results: Vec<(TaskId, TaskOutput)>) {
+        if self.jobs.contains_key(&record.id) {
+            return;
+        }
+        let terminal = record.state.is_terminal();
+        let id = record.id.clone();
+        let mut record = record;
+        if !terminal {
+            record.state = JobState::Queued;
+        }
+        if terminal {
+            // Kept for status queries until its retention ends; no tasks to run.
+            let pipeline = Pipeline::new(record.kind.clone(), self.cfg.chunking);
+            self.insert(now, record, pipeline);
+            self.finished.push_back((now, id));
+            return;
+        }
+        self.insert_job(now, record);
+        results.sort_by_key(|a| key(&a.0));
+        let before = self.out.len();
+        for (task, output) in results {
+            let exists = self.task(&task).is_some_and(|t| t.state != TaskState::Done);
+            if exists {
+                let _ = self.accept_output(now, &task, output);
+            }
+        }
+        // Replayed results are already durable; keep only what finishing the job produced.
+        let cmds: Vec<Command> = self
+            .out
+            .drain(before..)
+            .filter(|c| !matches!(c, Command::Publish { event: JobEvent::Progress(_), .. }))
+            .collect();
+        self.out.extend(cmds);
     }
 
     fn task(&self, t: &TaskId) -> Option<&Task> {
@@ -293,85 +386,67 @@ impl Engine {
         self.jobs.get_mut(&t.job)?.tasks.get_mut(&key(t))
     }
 
-    fn busy_of(&self, worker: &WorkerId) -> u32 {
-        self.jobs
-            .values()
-            .flat_map(|j| j.tasks.values())
-            .filter(|t| matches!(&t.state, TaskState::Leased { worker: w, .. } if w == worker))
-            .count() as u32
-    }
-
     fn status_of(&self, job: &JobId) -> JobStatus {
         let j = &self.jobs[job];
-        let (mesh_hash, params_hash) = match &j.record.kind {
-            JobKind::Plan { mesh, params_hash, .. } => (mesh.hash, params_hash.clone()),
-            JobKind::Noop { .. } => (planner::mesh::MeshHash([0; 32]), ParamsHash::zero()),
-        };
-        JobStatus {
-            job: job.clone(),
-            state: j.record.state,
-            progress: j.pipeline.progress(),
-            error: j.record.error.clone(),
-            mesh_hash,
-            params_hash,
-            created_ms: j.record.created_ms,
+        let mut status = status_of_record(&j.record);
+        if status.progress.is_empty() {
+            status.progress = j.pipeline.progress();
         }
+        status
     }
 
-    fn submit(&mut self, now: u64, token: Token, record: JobRecord) {
+    fn submit(&mut self, now: u64, record: JobRecord) -> SubmitReply {
         if self.jobs.contains_key(&record.id) {
-            let r = Self::refused(Refusal::BadRequest, format!("job {} exists", record.id));
-            self.reply(token, Reply::Submit(SubmitReply::Refused(r)));
-            return;
+            let r = refused(Refusal::BadRequest, format!("job {} exists", record.id));
+            return SubmitReply::Refused(r);
         }
         if self.active_jobs() >= self.cfg.max_active_jobs {
-            let r = Refused {
+            return SubmitReply::Refused(Refused {
                 code: Refusal::QueueFull,
                 message: format!(
                     "the queue is full ({} jobs queued or running): retry later",
                     self.cfg.max_active_jobs
                 ),
                 retry_after_ms: Some(self.cfg.retry_after_ms),
-            };
-            self.reply(token, Reply::Submit(SubmitReply::Refused(r)));
-            return;
+            });
         }
-        let reply = match &record.kind {
-            JobKind::Plan { mesh, params_hash, .. } => SubmitReply::Accepted {
-                job: record.id.clone(),
-                mesh_hash: mesh.hash,
-                params_hash: params_hash.clone(),
-                warnings: mesh.warnings.clone(),
-            },
-            JobKind::Noop { .. } => SubmitReply::Accepted {
-                job: record.id.clone(),
-                mesh_hash: planner::mesh::MeshHash([0; 32]),
-                params_hash: ParamsHash::zero(),
-                warnings: Vec::new(),
-            },
+        let (mesh_hash, params_hash, warnings) = match &record.kind {
+            JobKind::Plan { mesh, params_hash, .. } => {
+                (mesh.hash, params_hash.clone(), mesh.warnings.clone())
+            }
+            JobKind::Noop { .. } => {
+                (planner::mesh::MeshHash([0; 32]), ParamsHash::zero(), Vec::new())
+            }
         };
+        let job = record.id.clone();
         self.out.push(Command::PersistJob(record.clone()));
         self.insert_job(now, record);
-        self.reply(token, Reply::Submit(reply));
+        SubmitReply::Accepted { job, mesh_hash, params_hash, warnings }
     }
 
-    fn insert_job(&mut self, now: u64, record: JobRecord) -> Vec<(TaskStage, u32, TaskSpec)> {
-        let mut pipeline = Pipeline::new(record.kind.clone(), self.cfg.chunking);
-        let first = pipeline.start();
+    fn insert(&mut self, now: u64, record: JobRecord, pipeline: Pipeline) {
+        let seq = self.next_seq();
         let id = record.id.clone();
-        self.order.push(id.clone());
+        self.order.insert(seq, id.clone());
         self.jobs.insert(
-            id.clone(),
+            id,
             Job {
                 record,
                 pipeline,
                 tasks: BTreeMap::new(),
+                seq,
                 started: now,
                 stage_done: BTreeMap::new(),
             },
         );
-        self.add_tasks(&id, first.clone());
-        first
+    }
+
+    fn insert_job(&mut self, now: u64, record: JobRecord) {
+        let mut pipeline = Pipeline::new(record.kind.clone(), self.cfg.chunking);
+        let first = pipeline.start();
+        let id = record.id.clone();
+        self.insert(now, record, pipeline);
+        self.add_tasks(&id, first);
     }
 
     fn add_tasks(&mut self, job: &JobId, tasks: Vec<(TaskStage, u32, TaskSpec)>) {
@@ -379,14 +454,7 @@ impl Engine {
         for (stage, chunk, spec) in tasks {
             j.tasks.insert(
                 (stage, chunk),
-                Task {
-                    spec,
-                    state: TaskState::Ready,
-                    leases: 0,
-                    failures: 0,
-                    last_error: None,
-                    done_attempt: None,
-                },
+                Task { spec, state: TaskState::Ready, leases: 0, failures: 0, done_attempt: None },
             );
             self.ready.push_back(TaskId { job: job.clone(), stage, chunk });
         }
@@ -398,6 +466,7 @@ impl Engine {
             let Some(task) = self.ready.pop_front() else { break };
             let lease_ms = self.cfg.lease_ms;
             let epoch = self.epoch;
+            let seq = self.next_seq();
             let Some(job) = self.jobs.get_mut(&task.job) else { continue };
             if job.record.state.is_terminal() {
                 continue;
@@ -408,17 +477,29 @@ impl Engine {
             }
             entry.leases += 1;
             let attempt = (epoch << 16) | (entry.leases & 0xffff);
-            let deadline = now + lease_ms;
+            let deadline = (now + lease_ms, seq);
             entry.state = TaskState::Leased { worker: worker.clone(), attempt, deadline };
             let spec = entry.spec.clone();
             if job.record.state == JobState::Queued {
                 job.record.state = JobState::Running;
             }
-            let seq = self.next_seq();
-            self.deadlines.insert((deadline, seq), (task.clone(), attempt));
+            self.deadlines.insert(deadline, (task.clone(), attempt));
+            self.workers.entry(worker.clone()).or_default().leases.insert(task.clone());
             out.push(Lease { task, attempt, lease_ms, spec });
         }
         out
+    }
+
+    /// Moves a task out of `Leased` (to `next`), keeping the deadline and worker indexes.
+    fn unlease(&mut self, t: &TaskId, next: TaskState) {
+        let Some(entry) = self.task_mut(t) else { return };
+        let old = std::mem::replace(&mut entry.state, next);
+        if let TaskState::Leased { worker, deadline, .. } = old {
+            self.deadlines.remove(&deadline);
+            if let Some(w) = self.workers.get_mut(&worker) {
+                w.leases.remove(t);
+            }
+        }
     }
 
     fn serve_parked(&mut self, now: u64) {
@@ -434,45 +515,35 @@ impl Engine {
     }
 
     fn renew_one(&mut self, now: u64, worker: &WorkerId, t: &TaskId, attempt: u32) -> bool {
-        let lease_ms = self.cfg.lease_ms;
-        let Some(entry) = self.task_mut(t) else { return false };
-        match &mut entry.state {
-            TaskState::Leased { worker: w, attempt: a, deadline }
+        let new = (now + self.cfg.lease_ms, self.next_seq());
+        let old = match self.task_mut(t).map(|e| &mut e.state) {
+            Some(TaskState::Leased { worker: w, attempt: a, deadline })
                 if w == worker && *a == attempt =>
             {
-                *deadline = now + lease_ms;
-                let d = *deadline;
-                let seq = self.next_seq();
-                self.deadlines.insert((d, seq), (t.clone(), attempt));
-                true
+                std::mem::replace(deadline, new)
             }
-            _ => false,
-        }
+            _ => return false,
+        };
+        self.deadlines.remove(&old);
+        self.deadlines.insert(new, (t.clone(), attempt));
+        true
     }
 
-    fn worker_down(&mut self, now: u64, worker: &WorkerId) {
-        if let Some(w) = self.workers.get_mut(worker) {
-            w.alive = false;
+    /// Drops departed workers without leases once more than `max_workers` are known.
+    fn forget_departed_workers(&mut self) {
+        if self.workers.len() <= self.cfg.max_workers {
+            return;
         }
-        let grace = now + self.cfg.worker_grace_ms;
-        let mut shortened = Vec::new();
-        for j in self.jobs.values_mut() {
-            for (k, t) in j.tasks.iter_mut() {
-                if let TaskState::Leased { worker: w, attempt, deadline } = &mut t.state
-                    && w == worker
-                    && *deadline > grace
-                {
-                    *deadline = grace;
-                    shortened.push((
-                        TaskId { job: j.record.id.clone(), stage: k.0, chunk: k.1 },
-                        *attempt,
-                    ));
-                }
-            }
-        }
-        for (t, a) in shortened {
-            let seq = self.next_seq();
-            self.deadlines.insert((grace, seq), (t, a));
+        let excess = self.workers.len() - self.cfg.max_workers;
+        let gone: Vec<WorkerId> = self
+            .workers
+            .iter()
+            .filter(|(_, w)| !w.alive && w.leases.is_empty())
+            .map(|(id, _)| id.clone())
+            .take(excess)
+            .collect();
+        for id in gone {
+            self.workers.remove(&id);
         }
     }
 
@@ -482,24 +553,24 @@ impl Engine {
             (self.cfg.backoff_base_ms, self.cfg.backoff_max_ms, self.cfg.max_attempts);
         let Some(entry) = self.task_mut(task) else { return };
         entry.failures += 1;
-        entry.last_error = Some(why.clone());
-        if !retryable || entry.failures >= max_attempts {
+        let failures = entry.failures;
+        if !retryable || failures >= max_attempts {
             let reason = if retryable {
-                format!("task {task} failed {} times; last error: {why}", entry.failures)
+                format!("task {task} failed {failures} times; last error: {why}")
             } else {
                 format!("task {task} failed: {why}")
             };
-            entry.state = TaskState::Done;
-            self.fail_job(&task.job, reason);
+            self.unlease(task, TaskState::Done);
+            self.fail_job(now, &task.job, reason);
             return;
         }
-        let delay = base.saturating_mul(1 << (entry.failures - 1).min(20)).min(max_delay);
-        entry.state = TaskState::Delayed { until: now + delay };
+        let delay = base.saturating_mul(1 << (failures - 1).min(20)).min(max_delay);
+        self.unlease(task, TaskState::Delayed { until: now + delay });
         let seq = self.next_seq();
         self.delayed.insert((now + delay, seq), task.clone());
     }
 
-    fn fail_job(&mut self, job: &JobId, reason: String) {
+    fn fail_job(&mut self, now: u64, job: &JobId, reason: String) {
         let Some(j) = self.jobs.get_mut(job) else { return };
         if j.record.state.is_terminal() {
             return;
@@ -507,9 +578,43 @@ impl Engine {
         tracing::warn!(job = %job, %reason, "job failed");
         j.record.state = JobState::Failed;
         j.record.error = Some(reason.clone());
-        let rec = j.record.clone();
-        self.out.push(Command::PersistJob(rec));
+        self.end_job(now, job);
         self.out.push(Command::Publish { job: job.clone(), event: JobEvent::Failed { reason } });
+    }
+
+    /// Bookkeeping of a job that just became terminal: its final progress is recorded and
+    /// persisted, its leases and queued tasks are dropped, and its retention starts.
+    fn end_job(&mut self, now: u64, job: &JobId) {
+        let Some(j) = self.jobs.get_mut(job) else { return };
+        j.record.progress = j.pipeline.progress();
+        let rec = j.record.clone();
+        let leased: Vec<TaskId> = j
+            .tasks
+            .iter()
+            .filter(|(_, t)| matches!(t.state, TaskState::Leased { .. }))
+            .map(|(k, _)| TaskId { job: job.clone(), stage: k.0, chunk: k.1 })
+            .collect();
+        for t in leased {
+            self.unlease(&t, TaskState::Done);
+        }
+        self.ready.retain(|t| &t.job != job);
+        self.delayed.retain(|_, t| &t.job != job);
+        self.out.push(Command::PersistJob(rec));
+        self.finished.push_back((now, job.clone()));
+    }
+
+    /// Lets finished jobs past their retention (or beyond the count) leave the engine.
+    fn evict_finished(&mut self, now: u64) {
+        while let Some((at, _)) = self.finished.front() {
+            let expired = at + self.cfg.finished_retention_ms <= now;
+            if !expired && self.finished.len() <= self.cfg.max_finished_jobs {
+                break;
+            }
+            let Some((_, job)) = self.finished.pop_front() else { break };
+            if let Some(j) = self.jobs.remove(&job) {
+                self.order.remove(&j.seq);
+            }
+        }
     }
 
     fn complete(&mut self, now: u64, req: CompleteRequest) -> CompleteReply {
@@ -531,29 +636,23 @@ impl Engine {
         }
         match req.outcome {
             TaskOutcome::Released => {
-                if let Some(e) = self.task_mut(&req.task) {
-                    e.state = TaskState::Ready;
-                }
+                self.unlease(&req.task, TaskState::Ready);
                 self.ready.push_front(req.task);
-                CompleteReply::Accepted
             }
             TaskOutcome::Failed { retryable, message } => {
                 self.fail_attempt(now, &req.task, message, retryable);
-                CompleteReply::Accepted
             }
-            TaskOutcome::Done(output) => {
-                match self.accept_output(now, &req.task, output.clone()) {
-                    Ok(()) => {
-                        if let Some(e) = self.task_mut(&req.task) {
-                            e.done_attempt = Some(req.attempt);
-                        }
-                        self.out.push(Command::PersistResult { task: req.task, output });
+            TaskOutcome::Done(output) => match self.accept_output(now, &req.task, output.clone()) {
+                Ok(()) => {
+                    if let Some(e) = self.task_mut(&req.task) {
+                        e.done_attempt = Some(req.attempt);
                     }
-                    Err(why) => self.fail_attempt(now, &req.task, why, true),
+                    self.out.push(Command::PersistResult { task: req.task, output });
                 }
-                CompleteReply::Accepted
-            }
+                Err(why) => self.fail_attempt(now, &req.task, why, true),
+            },
         }
+        CompleteReply::Accepted
     }
 
     /// Applies a result to the job; on success the task is Done and any follow-up tasks or
@@ -563,18 +662,9 @@ impl Engine {
         let Some(entry) = job.tasks.get(&key(task)) else { return Err("unknown task".into()) };
         let spec = entry.spec.clone();
         let next = job.pipeline.accept(task.stage, task.chunk, &spec, output).map_err(|e| e.0)?;
-        if let Some(e) = job.tasks.get_mut(&key(task)) {
-            e.state = TaskState::Done;
-        }
-        let stage = match task.stage {
-            TaskStage::Prepare => "prepare",
-            TaskStage::Sample(_) => "sample",
-            TaskStage::Collide => "collide",
-            TaskStage::Robust => "robust",
-            TaskStage::Noop => "noop",
-        };
-        job.stage_done.insert(stage, now);
+        job.stage_done.insert(Stage::of(task.stage), now);
         let progress = job.pipeline.progress();
+        self.unlease(task, TaskState::Done);
         self.out
             .push(Command::Publish { job: task.job.clone(), event: JobEvent::Progress(progress) });
         match next {
@@ -591,71 +681,48 @@ impl Engine {
             return;
         }
         j.record.state = JobState::Done;
-        let rec = j.record.clone();
-        if let (Some(mut set), JobKind::Plan { mesh, params_hash, .. }) = (set, &rec.kind) {
+        let (mesh_hash, params_hash) = match &j.record.kind {
+            JobKind::Plan { mesh, params_hash, .. } => (mesh.hash, params_hash.clone()),
+            JobKind::Noop { .. } => (planner::mesh::MeshHash([0; 32]), ParamsHash::zero()),
+        };
+        if let Some(mut set) = set {
             // Stage times: from the previous stage's end (or submission) to this one's.
             let mut prev = j.started;
-            let mut stage_ms = |name: &str| {
-                let end = j.stage_done.get(name).copied().unwrap_or(prev).max(prev);
+            let mut stage_ms = |s: Stage| {
+                let end = j.stage_done.get(&s).copied().unwrap_or(prev).max(prev);
                 let d = end - prev;
                 prev = end;
                 d as f64
             };
-            set.timings_ms.prepare = stage_ms("prepare");
-            set.timings_ms.sample = stage_ms("sample");
-            set.timings_ms.collide = stage_ms("collide");
-            set.timings_ms.robust = stage_ms("robust");
+            set.timings_ms.prepare = stage_ms(Stage::Prepare);
+            set.timings_ms.sample = stage_ms(Stage::Sample);
+            set.timings_ms.collide = stage_ms(Stage::Collide);
+            set.timings_ms.robust = stage_ms(Stage::Robust);
             set.timings_ms.total = now.saturating_sub(j.started) as f64;
             self.out.push(Command::PersistGraspSet { job: job.clone(), created_ms: now, set });
-            self.out.push(Command::PersistJob(rec.clone()));
-            self.out.push(Command::Publish {
-                job: job.clone(),
-                event: JobEvent::Done { mesh_hash: mesh.hash, params_hash: params_hash.clone() },
-            });
-        } else {
-            self.out.push(Command::PersistJob(rec.clone()));
-            self.out.push(Command::Publish {
-                job: job.clone(),
-                event: JobEvent::Done {
-                    mesh_hash: planner::mesh::MeshHash([0; 32]),
-                    params_hash: ParamsHash::zero(),
-                },
-            });
         }
+        self.end_job(now, job);
+        self.out.push(Command::Publish {
+            job: job.clone(),
+            event: JobEvent::Done { mesh_hash, params_hash },
+        });
     }
+}
 
-    fn recover(&mut self, now: u64, record: JobRecord, mut results: Vec<(TaskId, TaskOutput)>) {
-        if self.jobs.contains_key(&record.id) {
-            return;
-        }
-        let terminal = record.state.is_terminal();
-        let id = record.id.clone();
-        let mut record = record;
-        if !terminal {
-            record.state = JobState::Queued;
-        }
-        self.insert_job(now, record);
-        if terminal {
-            // Keep the record for status queries; no tasks to run.
-            if let Some(j) = self.jobs.get_mut(&id) {
-                j.tasks.clear();
-            }
-            return;
-        }
-        results.sort_by_key(|a| key(&a.0));
-        let before = self.out.len();
-        for (task, output) in results {
-            let exists = self.task(&task).is_some_and(|t| t.state != TaskState::Done);
-            if exists {
-                let _ = self.accept_output(now, &task, output);
-            }
-        }
-        // Replayed results are already durable; keep only what finishing the job produced.
-        let cmds: Vec<Command> = self
-            .out
-            .drain(before..)
-            .filter(|c| !matches!(c, Command::Publish { event: JobEvent::Progress(_), .. }))
-            .collect();
-        self.out.extend(cmds);
+/// A job's status from its record alone (the engine adds live progress while it runs; a job
+/// no longer in the engine is answered from its stored record this way).
+pub fn status_of_record(record: &JobRecord) -> JobStatus {
+    let (mesh_hash, params_hash) = match &record.kind {
+        JobKind::Plan { mesh, params_hash, .. } => (mesh.hash, params_hash.clone()),
+        JobKind::Noop { .. } => (planner::mesh::MeshHash([0; 32]), ParamsHash::zero()),
+    };
+    JobStatus {
+        job: record.id.clone(),
+        state: record.state,
+        progress: record.progress.clone(),
+        error: record.error.clone(),
+        mesh_hash,
+        params_hash,
+        created_ms: record.created_ms,
     }
 }

@@ -37,6 +37,7 @@ fn record(id: &str, mesh: &PreparedMesh, params: &PlanParams) -> JobRecord {
         state: JobState::Queued,
         error: None,
         created_ms: 0,
+        progress: Vec::new(),
     }
 }
 
@@ -395,6 +396,7 @@ fn noop_jobs_finish_after_all_their_tasks() {
         state: JobState::Queued,
         error: None,
         created_ms: 0,
+        progress: Vec::new(),
     };
     h.send(|token| Event::Submit { token, record: rec });
     let mut n = 0;
@@ -413,4 +415,188 @@ fn noop_jobs_finish_after_all_their_tasks() {
     }
     assert_eq!(n, 50);
     assert_eq!(h.state("n"), JobState::Done);
+}
+
+fn noop(id: &str, tasks: u32) -> JobRecord {
+    JobRecord {
+        id: JobId::new(id).unwrap(),
+        kind: JobKind::Noop { tasks },
+        state: JobState::Queued,
+        error: None,
+        created_ms: 0,
+        progress: Vec::new(),
+    }
+}
+
+fn run_noops(h: &mut Harness) {
+    loop {
+        let ls = h.claim("w", 8);
+        if ls.is_empty() {
+            return;
+        }
+        for l in ls {
+            assert_eq!(
+                h.complete("w", &l, TaskOutcome::Done(TaskOutput::Noop)),
+                CompleteReply::Accepted
+            );
+        }
+    }
+}
+
+fn status_reply(h: &mut Harness, job: &str) -> StatusReply {
+    let job = JobId::new(job).unwrap();
+    match h.send(|token| Event::Status { token, job }).pop() {
+        Some(Reply::Status(s)) => s,
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+#[test]
+fn finished_jobs_leave_the_engine_after_their_retention_or_beyond_the_count() {
+    let mut h = Harness::new(1);
+    h.engine.cfg.finished_retention_ms = 1_000;
+    h.engine.cfg.max_finished_jobs = 2;
+    h.send(|token| Event::Submit { token, record: noop("a", 2) });
+    run_noops(&mut h);
+    assert_eq!(h.state("a"), JobState::Done);
+    // The final record carries the final progress (what a restart reports).
+    let done = h
+        .commands
+        .iter()
+        .rev()
+        .find_map(|c| match c {
+            Command::PersistJob(r) if r.state == JobState::Done => Some(r.clone()),
+            _ => None,
+        })
+        .expect("the done record is persisted");
+    assert_eq!(done.progress.len(), 1);
+    assert_eq!((done.progress[0].done, done.progress[0].total), (2, 2));
+    h.now += 999;
+    h.engine.tick(h.now);
+    assert_eq!(h.state("a"), JobState::Done, "left before its retention");
+    h.now += 2;
+    h.engine.tick(h.now);
+    assert!(
+        matches!(status_reply(&mut h, "a"), StatusReply::Refused(r) if r.code == Refusal::UnknownJob),
+        "still in memory after its retention"
+    );
+    assert_eq!(h.engine.jobs_in_memory(), 0);
+    // By count: only the newest two finished jobs stay.
+    for id in ["b", "c", "d"] {
+        h.send(|token| Event::Submit { token, record: noop(id, 1) });
+        run_noops(&mut h);
+    }
+    assert_eq!(h.engine.jobs_in_memory(), 2);
+    assert!(matches!(status_reply(&mut h, "b"), StatusReply::Refused(_)));
+    assert_eq!(h.state("d"), JobState::Done);
+    let list = match h.send(|token| Event::List { token }).pop() {
+        Some(Reply::List(l)) => l,
+        other => panic!("{other:?}"),
+    };
+    let ids: Vec<_> = list.jobs.iter().map(|s| s.job.as_str().to_string()).collect();
+    assert_eq!(ids, ["d", "c"]);
+}
+
+fn busy(h: &mut Harness) -> Vec<(String, u32)> {
+    match h.send(|token| Event::Workers { token }).pop() {
+        Some(Reply::Workers(w)) => {
+            w.workers.into_iter().map(|w| (w.worker.as_str().to_string(), w.busy)).collect()
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn leases_are_indexed_per_worker_through_completion_expiry_and_cancel() {
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: noop("n", 6) });
+    let a = h.claim("a", 3);
+    let b = h.claim("b", 2);
+    assert_eq!(busy(&mut h), [("a".to_string(), 3), ("b".to_string(), 2)]);
+    h.complete("a", &a[0], TaskOutcome::Done(TaskOutput::Noop));
+    h.complete("b", &b[0], TaskOutcome::Released);
+    assert_eq!(busy(&mut h), [("a".to_string(), 2), ("b".to_string(), 1)]);
+    // b's remaining lease expires.
+    let renew = RenewRequest {
+        worker: WorkerId::new("a").unwrap(),
+        leases: a[1..].iter().map(|l| (l.task.clone(), l.attempt)).collect(),
+    };
+    h.now += cfg().lease_ms / 2;
+    h.send(|token| Event::Renew { token, req: renew });
+    h.now += cfg().lease_ms / 2 + 1;
+    h.engine.tick(h.now);
+    assert_eq!(busy(&mut h), [("a".to_string(), 2), ("b".to_string(), 0)]);
+    // One deadline per live lease, however often it is renewed.
+    assert_eq!(h.engine.deadlines.len(), 2);
+    // Cancelling the job frees every lease of it.
+    let job = JobId::new("n").unwrap();
+    h.send(|token| Event::Cancel { token, job });
+    assert_eq!(busy(&mut h), [("a".to_string(), 0), ("b".to_string(), 0)]);
+    assert!(h.engine.deadlines.is_empty() && h.engine.ready.is_empty());
+}
+
+#[test]
+fn renewals_keep_one_deadline_per_lease() {
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: noop("n", 1) });
+    let l = h.claim("w", 1).remove(0);
+    for _ in 0..100 {
+        h.now += 10;
+        let req = RenewRequest {
+            worker: WorkerId::new("w").unwrap(),
+            leases: vec![(l.task.clone(), l.attempt)],
+        };
+        h.send(|token| Event::Renew { token, req });
+    }
+    assert_eq!(h.engine.deadlines.len(), 1);
+}
+
+#[test]
+fn parked_claims_are_capped() {
+    let mut h = Harness::new(1);
+    h.engine.cfg.max_parked_claims = 2;
+    let wait_until = h.now + 1_000;
+    for i in 0..3 {
+        let w = WorkerId::new(format!("w{i}")).unwrap();
+        let r =
+            h.send(|token| Event::Claim { token, worker: w, slots: 1, capacity: 1, wait_until });
+        if i < 2 {
+            assert!(r.is_empty(), "claim {i} should park");
+        } else {
+            assert!(matches!(&r[..], [Reply::Claim(c)] if c.leases.is_empty()), "{r:?}");
+        }
+    }
+    assert_eq!(h.engine.parked.len(), 2);
+}
+
+#[test]
+fn a_recovered_finished_job_reports_its_recorded_progress() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    drive(&mut h, &m, "w");
+    let done = h
+        .commands
+        .iter()
+        .rev()
+        .find_map(|c| match c {
+            Command::PersistJob(r) if r.state == JobState::Done => Some(r.clone()),
+            _ => None,
+        })
+        .unwrap();
+    let before = match status_reply(&mut h, "j") {
+        StatusReply::Status(s) => s.progress,
+        other => panic!("{other:?}"),
+    };
+    assert!(before.iter().all(|s| s.done == s.total) && before.len() == 4, "{before:?}");
+    let mut h2 = Harness::new(2);
+    h2.send(|_| Event::Recover { record: done, results: Vec::new() });
+    match status_reply(&mut h2, "j") {
+        StatusReply::Status(s) => {
+            assert_eq!(s.state, JobState::Done);
+            assert_eq!(s.progress, before, "a restarted coordinator's progress of a done job");
+        }
+        other => panic!("{other:?}"),
+    }
 }

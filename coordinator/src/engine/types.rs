@@ -6,7 +6,7 @@ use planner::params::PlanParams;
 use planner::pipeline::local::Chunking;
 use protocol::msg::{
     ClaimReply, CompleteReply, CompleteRequest, JobEvent, JobList, JobState, RenewReply,
-    RenewRequest, StatusReply, SubmitReply, TaskOutput, WorkerList,
+    RenewRequest, StageProgress, StatusReply, SubmitReply, TaskOutput, WorkerList,
 };
 use protocol::{JobId, ParamsHash, TaskId, WorkerId};
 use serde::{Deserialize, Serialize};
@@ -33,6 +33,15 @@ pub struct EngineConfig {
     pub retry_after_ms: u64,
     /// Task sizes.
     pub chunking: Chunking,
+    /// A finished job leaves the engine this long after it finished (ms); its record stays
+    /// in the store, readable by id.
+    pub finished_retention_ms: u64,
+    /// At most this many finished jobs are kept in the engine (the oldest leave first).
+    pub max_finished_jobs: usize,
+    /// Claims parked at once (long-polls); more are answered empty at once.
+    pub max_parked_claims: usize,
+    /// Workers remembered; past it, departed workers without leases are forgotten.
+    pub max_workers: usize,
 }
 
 impl Default for EngineConfig {
@@ -46,6 +55,10 @@ impl Default for EngineConfig {
             worker_grace_ms: 2_000,
             retry_after_ms: 1_000,
             chunking: Chunking::default(),
+            finished_retention_ms: 10 * 60_000,
+            max_finished_jobs: 1_000,
+            max_parked_claims: 1_024,
+            max_workers: 1_024,
         }
     }
 }
@@ -83,6 +96,36 @@ pub struct JobRecord {
     pub error: Option<String>,
     /// Submission time (ms since the Unix epoch).
     pub created_ms: u64,
+    /// Per-stage progress when the job ended (empty while it runs).
+    pub progress: Vec<StageProgress>,
+}
+
+/// The job record layout before `progress` was added (read back from older databases).
+#[derive(Deserialize)]
+struct JobRecordV1 {
+    id: JobId,
+    kind: JobKind,
+    state: JobState,
+    error: Option<String>,
+    created_ms: u64,
+}
+
+/// Decodes a stored job record, also in the layout of older databases.
+pub fn decode_job(bytes: &[u8]) -> Result<JobRecord, protocol::CodecError> {
+    match protocol::decode::<JobRecord>(bytes) {
+        Ok(r) => Ok(r),
+        Err(e) => match protocol::decode::<JobRecordV1>(bytes) {
+            Ok(v) => Ok(JobRecord {
+                id: v.id,
+                kind: v.kind,
+                state: v.state,
+                error: v.error,
+                created_ms: v.created_ms,
+                progress: Vec::new(),
+            }),
+            Err(_) => Err(e),
+        },
+    }
 }
 
 /// An input of the engine.

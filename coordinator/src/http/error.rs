@@ -1,6 +1,8 @@
 //! [`ApiError`]: every failure of the HTTP API, rendered as `{"error": {"code", "message"}}`
-//! with a 4xx status for the client's mistakes. Only storage failures are 5xx (and a
-//! coordinator shutting down or a full queue: 503 with `Retry-After`).
+//! with a 4xx status for the client's mistakes. Only storage failures are 5xx: a full disk
+//! is 507 `storage_full`, another storage failure 503 `storage_failed` (both with
+//! `Retry-After`: the coordinator recovers by itself), as are a full queue and a coordinator
+//! shutting down (503).
 
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -57,8 +59,11 @@ impl ApiError {
                 let status = match r.code {
                     Refusal::InvalidMesh => StatusCode::UNPROCESSABLE_ENTITY,
                     Refusal::InvalidParams | Refusal::BadRequest => StatusCode::BAD_REQUEST,
-                    Refusal::UnknownMesh | Refusal::UnknownJob => StatusCode::NOT_FOUND,
-                    Refusal::QueueFull => StatusCode::SERVICE_UNAVAILABLE,
+                    Refusal::UnknownMesh | Refusal::UnknownJob | Refusal::UnknownGraspSet => {
+                        StatusCode::NOT_FOUND
+                    }
+                    Refusal::QueueFull | Refusal::StorageFailed => StatusCode::SERVICE_UNAVAILABLE,
+                    Refusal::StorageFull => StatusCode::INSUFFICIENT_STORAGE,
                     Refusal::Internal if r.retry_after_ms.is_some() => {
                         StatusCode::SERVICE_UNAVAILABLE
                     }

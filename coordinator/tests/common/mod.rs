@@ -46,6 +46,7 @@ pub async fn start(opts: Opts) -> Service {
     let cfg = CoordinatorConfig {
         keys: KeySpace::new("dnaas").unwrap(),
         db: dir.path().join("db"),
+        cache_capacity_bytes: 16 << 20,
         engine: EngineConfig { max_active_jobs: opts.max_active_jobs, ..EngineConfig::default() },
         claim_wait_ms: 500,
         workers: opts.workers,
