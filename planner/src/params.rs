@@ -145,6 +145,28 @@ impl ParamOverrides {
     }
 }
 
+/// JSON that is not a valid params object (or request carrying one): the path of the bad
+/// field and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{}{message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
+pub struct JsonError {
+    /// Dotted path of the offending field (`gripper.width`), empty at the top level.
+    pub path: String,
+    /// What is wrong (serde_json's words).
+    pub message: String,
+}
+
+/// Parses JSON (a params object, or a request that carries one) naming the path of a bad or
+/// unknown field (`params.gripper: unknown field `x``). The HTTP API reads its bodies with it.
+pub fn from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, JsonError> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { path };
+        JsonError { path, message: e.into_inner().to_string() }
+    })
+}
+
 /// A parameter outside its documented range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {

@@ -10,15 +10,22 @@
 //! - [`codec`]: bincode 2 behind a one-byte format version.
 //! - [`session`]: zenoh session configuration shared by every binary.
 //! - [`rpc`]: request/reply over `get` with the settings every caller needs.
+//!
+//! `keys`, `session` and `rpc` need zenoh and are behind the default-on `zenoh` feature;
+//! without it the crate is the wire types and codec alone (what the fuzz targets use).
 #![warn(missing_docs)]
 
 pub mod codec;
 pub mod ids;
+#[cfg(feature = "zenoh")]
 pub mod keys;
 pub mod msg;
+#[cfg(feature = "zenoh")]
 pub mod rpc;
+#[cfg(feature = "zenoh")]
 pub mod session;
 
 pub use codec::{CodecError, FORMAT_VERSION, decode, encode};
 pub use ids::{IdError, JobId, ParamsHash, TaskId, TaskStage, WorkerId};
+#[cfg(feature = "zenoh")]
 pub use keys::KeySpace;

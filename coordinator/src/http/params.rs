@@ -2,20 +2,12 @@
 //! finger_length, fingertip_thickness, fingertip_width, offset}, friction, metric, grasps,
 //! samples, com}`, every field optional, unknown fields refused): the planner's
 //! `ParamOverrides`, which the client's flags map through too; and the JSON reader that
-//! names the path of a bad field.
+//! names the path of a bad field (`planner::params::from_json`).
 
 /// Parses JSON naming the path of a bad or unknown field (`params.gripper: unknown field
-/// `x``).
+/// `x``): the planner's [`planner::params::from_json`], which the fuzz target runs too.
 pub(crate) fn from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
-    let de = &mut serde_json::Deserializer::from_slice(bytes);
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        if path == "." || path.is_empty() {
-            e.into_inner().to_string()
-        } else {
-            format!("{path}: {}", e.into_inner())
-        }
-    })
+    planner::params::from_json(bytes).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
