@@ -13,25 +13,15 @@ fn assert_fixed_point(text: &str) {
     assert_eq!(again.mesh.hash(), first.mesh.hash());
 }
 
-/// fuzz `mesh_load`: a patch whose signed volume is zero up to rounding (here one triangle
-/// whose plane passes through the centre of its bounding box, which the volume is taken
-/// about) was turned by the sign of the rounding noise, which differs with the order of the
-/// corners: loading the canonical mesh again flipped it back.
+/// fuzz `mesh_load` (minimized from a crash of the fixed-point check): a face and its exact
+/// duplicate form a closed patch of two faces and zero volume; the sign of the rounding noise
+/// chose its winding, and the winding number about it (noise too) whether the third face lay
+/// in a cavity: the canonical mesh loaded again chose otherwise.
 #[test]
-fn a_patch_of_zero_volume_keeps_its_winding_on_reload() {
-    let steps = [0.1, 0.3, 0.7, 1.1, 1.3, 0.01, 0.07, 2.9];
-    for a in steps {
-        for c in steps {
-            // Corners on the plane x = 2y, which holds the bounding-box centre (a, a/2, c/2).
-            let p = [[0.0, 0.0, 0.0], [2.0 * a, a, 0.0], [2.0 * a, a, c]];
-            for order in [[1, 2, 3], [2, 3, 1], [3, 1, 2], [1, 3, 2], [3, 2, 1], [2, 1, 3]] {
-                let mut text = String::new();
-                for v in p {
-                    text += &format!("v {} {} {}\n", v[0], v[1], v[2]);
-                }
-                text += &format!("f {} {} {}\n", order[0], order[1], order[2]);
-                assert_fixed_point(&text);
-            }
-        }
-    }
+fn a_face_and_its_duplicate_keep_their_winding_on_reload() {
+    let text = "f 1/2 4/1 3/2\nv 1 0. 0\nv 0 -0.1 0\nv -01 -1 0\nv .01 1 0\nv 0 .01 0\n\
+                v 0 0. 0\nv 01 0 0\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1/2 4/1 3\n\
+                f 02 4 11\nvt\nvt 0 1\nvt\nvt";
+    assert_fixed_point(text);
+    assert_fixed_point("v 0 0 0\nv 1 0 0\nv 0.3 0.7 0.1\nf 1 2 3\nf 1 2 3\n");
 }

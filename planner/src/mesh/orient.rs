@@ -7,13 +7,20 @@
 //! must be positive, or negative for the wall of a cavity, i.e. a patch lying inside an odd
 //! number of other closed patches (winding-number test).
 //!
+//! A patch whose volume is zero up to rounding (flat, or a face and its duplicate) has no
+//! inside: it keeps the winding of its seed face and contains no other patch.
+//!
 //! The result is idempotent: running it on its own output flips nothing, because the walk
-//! depends only on the undirected adjacency and face indices.
+//! depends only on the undirected adjacency and face indices, and a patch is turned only when
+//! its volume's sign is not rounding noise.
 
 use super::containment::winding_number;
 use super::topology::EdgeStats;
 use crate::math::Point3;
 
+/// A patch whose signed volume is below this fraction of the sum of its faces' volume terms
+/// counts as flat: it keeps the winding of its seed face.
+const FLAT_VOLUME: f64 = 1e-9;
 /// More (patch, closed patch) pairs than this and cavities are not looked for.
 const MAX_NESTING_PAIRS: usize = 4_000_000;
 /// More triangle solid angles than this in total and cavities are not looked for further.
@@ -50,6 +57,9 @@ struct Patch {
     lo: Point3,
     hi: Point3,
     volume: f64,
+    /// Its volume is zero up to rounding (flat, or a face and its duplicate): it has no
+    /// inside, so it keeps its seed face's winding and contains nothing.
+    flat: bool,
 }
 
 /// Chooses a winding for every face (see the module doc).
@@ -112,6 +122,7 @@ pub(crate) fn orient(
             lo: o,
             hi: o,
             volume: 0.0,
+            flat: false,
         };
         patches.push(p);
     }
@@ -136,15 +147,16 @@ pub(crate) fn orient(
             }
         }
         let r = nalgebra::center(&lo, &hi);
-        let volume: f64 = faces
-            .iter()
-            .map(|&f| {
-                let [a, b, c] = triangles[f as usize].map(|i| positions[i as usize] - r);
-                let v = a.dot(&b.cross(&c));
-                if parity[f as usize] { -v } else { v }
-            })
-            .sum();
-        (patch.lo, patch.hi, patch.volume) = (lo, hi, volume / 6.0);
+        let (mut volume, mut scale) = (0.0, 0.0);
+        for &f in faces {
+            let [a, b, c] = triangles[f as usize].map(|i| positions[i as usize] - r);
+            let v = a.dot(&b.cross(&c));
+            volume += if parity[f as usize] { -v } else { v };
+            scale += v.abs();
+        }
+        (patch.lo, patch.hi) = (lo, hi);
+        patch.volume = volume / 6.0;
+        patch.flat = volume.abs() <= FLAT_VOLUME * scale;
     }
 
     let depth = nesting_depths(positions, triangles, &patches, &order, &parity, &mut out);
@@ -154,7 +166,14 @@ pub(crate) fn orient(
         if !want_positive && patch.closed {
             out.cavities += 1;
         }
-        let turn = if want_positive { patch.volume < 0.0 } else { patch.volume > 0.0 };
+        // A flat patch's volume sign is rounding noise, which changes with the corner order.
+        let turn = if patch.flat {
+            false
+        } else if want_positive {
+            patch.volume < 0.0
+        } else {
+            patch.volume > 0.0
+        };
         let faces = &order[patch.start..patch.end];
         let mut changed = 0usize;
         for &f in faces {
@@ -183,7 +202,9 @@ fn nesting_depths(
     out: &mut Orientation,
 ) -> Vec<usize> {
     let mut depth = vec![0usize; patches.len()];
-    let closed: Vec<usize> = (0..patches.len()).filter(|&k| patches[k].closed).collect();
+    // A flat closed patch has no inside: the winding number about it is rounding noise.
+    let closed: Vec<usize> =
+        (0..patches.len()).filter(|&k| patches[k].closed && !patches[k].flat).collect();
     if closed.is_empty() || patches.len() < 2 {
         return depth;
     }
