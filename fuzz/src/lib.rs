@@ -46,7 +46,8 @@ pub fn load_and_check(bytes: &[u8], opts: &LoadOptions) {
     let Ok(m) = load(bytes, opts) else { return };
     check_loaded(&m, opts);
     let hash = m.mesh.hash();
-    let again_opts = LoadOptions { format: Some(MeshFormat::Obj), units: Default::default(), ..*opts };
+    let again_opts =
+        LoadOptions { format: Some(MeshFormat::Obj), units: Default::default(), ..*opts };
     let again = match load(m.mesh.to_obj().as_bytes(), &again_opts) {
         Ok(a) => a,
         Err(e) => panic!("the canonical mesh does not load again: {e}"),

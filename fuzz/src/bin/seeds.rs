@@ -58,12 +58,30 @@ fn stl_ascii(m: &Mesh) -> String {
 }
 
 const OBJ_SNIPPETS: &[(&str, &str)] = &[
-    ("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nf 1 2 3 4\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n"),
-    ("negative.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf -4 -2 -3\nf -4 -3 -1\nf -4 -1 -2\nf -3 -2 -1\n"),
-    ("slashes.obj", "# tetra\nmtllib x.mtl\no t\ng a b\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvn 0 0 1\nusemtl m\ns off\nf 1/1/1 3/2/1 2/1/1\nf 1//1 2//1 4//1\nf 1/2 4/1 3/2\nf 2/1/1 3/1/1 4/1/1\n"),
-    ("crlf_bom.obj", "\u{feff}v 0 0 0\r\nv 1 0 0 1.0\r\nv 0 1 0\r\nv 0 0 1\r\nf 1 3 2\r\nf 1 2 4\r\nf 1 4 3\r\nf 2 3 4\r\n"),
-    ("continued.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 \\\n 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"),
-    ("exponents.obj", "v -1e-3 +2.5E-3 0\nv 1e-3 0 0\nv 0 1e-3 0\nv 0 0 1e-3\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"),
+    (
+        "quad.obj",
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nf 1 2 3 4\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n",
+    ),
+    (
+        "negative.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf -4 -2 -3\nf -4 -3 -1\nf -4 -1 -2\nf -3 -2 -1\n",
+    ),
+    (
+        "slashes.obj",
+        "# tetra\nmtllib x.mtl\no t\ng a b\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvn 0 0 1\nusemtl m\ns off\nf 1/1/1 3/2/1 2/1/1\nf 1//1 2//1 4//1\nf 1/2 4/1 3/2\nf 2/1/1 3/1/1 4/1/1\n",
+    ),
+    (
+        "crlf_bom.obj",
+        "\u{feff}v 0 0 0\r\nv 1 0 0 1.0\r\nv 0 1 0\r\nv 0 0 1\r\nf 1 3 2\r\nf 1 2 4\r\nf 1 4 3\r\nf 2 3 4\r\n",
+    ),
+    (
+        "continued.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 \\\n 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    ),
+    (
+        "exponents.obj",
+        "v -1e-3 +2.5E-3 0\nv 1e-3 0 0\nv 0 1e-3 0\nv 0 0 1e-3\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    ),
     ("open.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
 ];
 
@@ -78,7 +96,8 @@ fn meshes() -> Vec<(String, Mesh)> {
 }
 
 fn mesh_seeds(root: &Path) {
-    let (obj, stl, load_dir) = (root.join("obj_parse"), root.join("stl_parse"), root.join("mesh_load"));
+    let (obj, stl, load_dir) =
+        (root.join("obj_parse"), root.join("stl_parse"), root.join("mesh_load"));
     for d in [&obj, &stl, &load_dir] {
         fs::create_dir_all(d).expect("corpus dir");
     }
@@ -157,13 +176,27 @@ fn protocol_seeds(root: &Path) {
     };
 
     let obj_bytes = shapes::regular_tetrahedron(0.03).to_obj().into_bytes();
-    out.put("Submission", &Submission::Plan(SubmitRequest {
-        mesh: MeshSource::Bytes { data: obj_bytes, obj: true },
-        params: PlanParams { com: Some([0.0, 0.001, -0.002]), ..params.clone() },
-    }));
-    out.put("Submission", &Submission::Plan(SubmitRequest { mesh: MeshSource::Hash(mesh), params: params.clone() }));
+    out.put(
+        "Submission",
+        &Submission::Plan(SubmitRequest {
+            mesh: MeshSource::Bytes { data: obj_bytes, obj: true },
+            params: PlanParams { com: Some([0.0, 0.001, -0.002]), ..params.clone() },
+        }),
+    );
+    out.put(
+        "Submission",
+        &Submission::Plan(SubmitRequest { mesh: MeshSource::Hash(mesh), params: params.clone() }),
+    );
     out.put("Submission", &Submission::Noop { tasks: 100 });
-    out.put("SubmitReply", &SubmitReply::Accepted { job: job.clone(), mesh_hash: mesh, params_hash: ph.clone(), warnings: vec!["open".into()] });
+    out.put(
+        "SubmitReply",
+        &SubmitReply::Accepted {
+            job: job.clone(),
+            mesh_hash: mesh,
+            params_hash: ph.clone(),
+            warnings: vec!["open".into()],
+        },
+    );
     out.put("SubmitReply", &SubmitReply::Cached { job: job.clone(), set: Box::new(set.clone()) });
     out.put("SubmitReply", &SubmitReply::Refused(refused.clone()));
     out.put("StatusReply", &StatusReply::Status(status.clone()));
@@ -184,12 +217,22 @@ fn protocol_seeds(root: &Path) {
     let specs = vec![
         TaskSpec::Prepare { mesh, params: params.clone() },
         TaskSpec::Sample { mesh, params: params.clone(), round: 1, start: 500, end: 1000 },
-        TaskSpec::Collide { mesh, params: params.clone(), poses: vec![pose], items: vec![(3, grasp())] },
+        TaskSpec::Collide {
+            mesh,
+            params: params.clone(),
+            poses: vec![pose],
+            items: vec![(3, grasp())],
+        },
         TaskSpec::Robust {
             mesh,
             params: params.clone(),
             com: prep.com,
-            inputs: vec![RobustInput { id: 0, center: grasp().center, axis: grasp().axis, approach_angle: 0.3 }],
+            inputs: vec![RobustInput {
+                id: 0,
+                center: grasp().center,
+                axis: grasp().axis,
+                approach_angle: 0.3,
+            }],
         },
         TaskSpec::Noop,
     ];
@@ -217,7 +260,11 @@ fn protocol_seeds(root: &Path) {
     let outputs = vec![
         TaskOutput::Prepare(prep.clone()),
         TaskOutput::Sample(vec![Candidate { round: 0, point: 17, sub: 1, grasp: grasp() }]),
-        TaskOutput::Collide(vec![CollideResult { pool_index: 3, approach_angle: Some(0.5), crane: vec![(1, [0.0, 0.0, -1.0])] }]),
+        TaskOutput::Collide(vec![CollideResult {
+            pool_index: 3,
+            approach_angle: Some(0.5),
+            crane: vec![(1, [0.0, 0.0, -1.0])],
+        }]),
         TaskOutput::Robust(vec![quality]),
         TaskOutput::Noop,
     ];
@@ -230,30 +277,62 @@ fn protocol_seeds(root: &Path) {
     for outcome in outcomes {
         let stage = TaskStage::Collide;
         let task = TaskId { job: job.clone(), stage, chunk: 0 };
-        out.put("CompleteRequest", &CompleteRequest { worker: w.clone(), task, attempt: 1, outcome });
+        out.put(
+            "CompleteRequest",
+            &CompleteRequest { worker: w.clone(), task, attempt: 1, outcome },
+        );
     }
-    for r in [CompleteReply::Accepted, CompleteReply::Stale, CompleteReply::Duplicate, CompleteReply::Unknown] {
+    for r in [
+        CompleteReply::Accepted,
+        CompleteReply::Stale,
+        CompleteReply::Duplicate,
+        CompleteReply::Unknown,
+    ] {
         out.put("CompleteReply", &r);
     }
     let m = &loaded.mesh;
-    out.put("MeshBlob", &MeshBlob {
-        hash: mesh,
-        vertices: m.vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
-        faces: m.faces.clone(),
-        report: loaded.report.clone(),
-    });
-    out.put("MeshBlob", &MeshBlob { hash: MeshHash([7; 32]), vertices: vec![], faces: vec![], report: MeshReport::default() });
+    out.put(
+        "MeshBlob",
+        &MeshBlob {
+            hash: mesh,
+            vertices: m.vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            faces: m.faces.clone(),
+            report: loaded.report.clone(),
+        },
+    );
+    out.put(
+        "MeshBlob",
+        &MeshBlob {
+            hash: MeshHash([7; 32]),
+            vertices: vec![],
+            faces: vec![],
+            report: MeshReport::default(),
+        },
+    );
     out.put("GraspsReply", &GraspsReply::Set(Box::new(set)));
-    out.put("GraspsReply", &GraspsReply::List(vec![GraspSetEntry { params_hash: ph, job, created_ms: 5 }]));
+    out.put(
+        "GraspsReply",
+        &GraspsReply::List(vec![GraspSetEntry { params_hash: ph, job, created_ms: 5 }]),
+    );
     out.put("GraspsReply", &GraspsReply::Refused(refused));
-    out.put("WorkerList", &WorkerList {
-        workers: vec![WorkerInfo { worker: w, alive: true, capacity: 2, busy: 1, completed: 7 }],
-    });
+    out.put(
+        "WorkerList",
+        &WorkerList {
+            workers: vec![WorkerInfo {
+                worker: w,
+                alive: true,
+                capacity: 2,
+                busy: 1,
+                completed: 7,
+            }],
+        },
+    );
     for (i, t) in dnaas_fuzz::WIRE_TYPES.iter().enumerate() {
         assert!(
-            fs::read_dir(&out.dir).expect("corpus dir").flatten().any(|e| {
-                e.file_name().to_string_lossy().starts_with(&format!("{t}-"))
-            }),
+            fs::read_dir(&out.dir)
+                .expect("corpus dir")
+                .flatten()
+                .any(|e| { e.file_name().to_string_lossy().starts_with(&format!("{t}-")) }),
             "no seed for wire type {i} ({t})"
         );
     }
