@@ -34,18 +34,11 @@ pub(crate) enum Command {
     Hash(HashArgs),
 }
 
-/// How to reach the cluster.
+/// How to reach the cluster (the flags every binary shares).
 #[derive(Debug, Args)]
 pub(crate) struct ClusterArgs {
-    /// Coordinator or router endpoint (repeatable).
-    #[arg(long, value_name = "ENDPOINT", default_value = protocol::session::DEFAULT_ENDPOINT)]
-    pub(crate) connect: Vec<String>,
-    /// A zenoh JSON5 config file; the flags override it.
-    #[arg(long, value_name = "FILE")]
-    pub(crate) zenoh_config: Option<PathBuf>,
-    /// Key prefix of the cluster.
-    #[arg(long, default_value = "dnaas")]
-    pub(crate) prefix: String,
+    #[command(flatten)]
+    pub(crate) zenoh: protocol::cli::ZenohArgs,
 }
 
 #[derive(Debug, Args)]
@@ -109,8 +102,8 @@ pub(crate) struct PlanArgs {
     /// Write compact JSON (default: pretty-printed).
     #[arg(long)]
     pub(crate) compact: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    /// Worker threads (default: all cores; at most 512).
+    #[arg(long, value_name = "N", value_parser = protocol::cli::usize_in(1, protocol::cli::MAX_THREADS))]
     pub(crate) threads: Option<usize>,
     #[command(flatten)]
     pub(crate) params: ParamArgs,

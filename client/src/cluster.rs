@@ -10,11 +10,12 @@ use anyhow::{Context, anyhow};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use planner::mesh::MeshHash;
 use planner::output::GraspSet;
+use protocol::cli::ListenArgs;
 use protocol::msg::{
     GraspsReply, JobEvent, JobList, JobState, JobStatus, MeshSource, StageProgress, StatusReply,
     Submission, SubmitReply, SubmitRequest, WorkerList,
 };
-use protocol::session::{Mode, zenoh_config};
+use protocol::session::Program;
 use protocol::{JobId, KeySpace, ParamsHash, decode, rpc};
 use zenoh::Session;
 
@@ -37,12 +38,12 @@ fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
 }
 
 async fn open(c: &ClusterArgs) -> Result<(Session, KeySpace), Failure> {
-    let keys = KeySpace::new(&c.prefix).map_err(usage)?;
-    let cfg = zenoh_config(Mode::Client, &[], &c.connect, c.zenoh_config.as_deref(), false)
-        .map_err(usage)?;
-    let session = zenoh::open(cfg)
+    let keys = c.zenoh.keys();
+    let resolved = c.zenoh.resolve(Program::Client, &ListenArgs::default()).map_err(usage)?;
+    let endpoints = resolved.endpoints.join(", ");
+    let session = zenoh::open(resolved.config)
         .await
-        .map_err(|e| Failure::Usage(anyhow!("cannot connect to {}: {e}", c.connect.join(", "))))?;
+        .map_err(|e| Failure::Usage(anyhow!("cannot connect to {endpoints}: {e}")))?;
     Ok((session, keys))
 }
 

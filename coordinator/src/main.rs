@@ -10,51 +10,46 @@ use clap::Parser;
 use coordinator::CoordinatorConfig;
 use coordinator::engine::EngineConfig;
 use coordinator::http::HttpConfig;
-use protocol::KeySpace;
-use protocol::session::{DEFAULT_ENDPOINT, Mode, zenoh_config};
+use protocol::cli::{
+    ListenArgs, MAX_THREADS, ZenohArgs, slots_parser, threads_parser, u32_in, u64_in, usize_in,
+};
+use protocol::session::Program;
 
 /// The dnaas coordinator: job intake, task queue, merge, cache.
 #[derive(Debug, Parser)]
 #[command(name = "dnaas-coordinator", version, about)]
 struct Args {
-    /// Route zenoh and listen here (repeatable). Default when no --connect is given.
-    #[arg(long, value_name = "ENDPOINT")]
-    listen: Vec<String>,
-    /// Connect to a zenohd router instead of routing (repeatable).
-    #[arg(long, value_name = "ENDPOINT", conflicts_with = "listen")]
-    connect: Vec<String>,
-    /// A zenoh JSON5 config file; the flags override it.
-    #[arg(long, value_name = "FILE")]
-    zenoh_config: Option<PathBuf>,
+    #[command(flatten)]
+    listen: ListenArgs,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
     /// Database directory (created if absent).
     #[arg(long, value_name = "DIR", default_value = "dnaas-db")]
     db: PathBuf,
-    /// In-process workers.
-    #[arg(long, value_name = "N", default_value_t = 2)]
+    /// In-process workers (0 to 64).
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = u32_in(0, 64))]
     workers: u32,
-    /// Slots of each in-process worker.
-    #[arg(long, value_name = "K", default_value_t = 2)]
+    /// Slots of each in-process worker (1 to 256).
+    #[arg(long, value_name = "K", default_value_t = 2, value_parser = slots_parser())]
     worker_slots: u32,
-    /// Compute threads of each in-process worker (default: cores / workers).
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Compute threads of each in-process worker (0: cores / workers).
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = threads_parser())]
     worker_threads: usize,
-    /// Key prefix of the cluster.
-    #[arg(long, default_value = "dnaas")]
-    prefix: String,
-    /// Lease length in milliseconds.
-    #[arg(long, default_value_t = 10_000)]
+    /// Lease length in milliseconds (100 to 3,600,000).
+    #[arg(long, value_name = "MS", default_value_t = 10_000, value_parser = u64_in(100, 3_600_000))]
     lease_ms: u64,
-    /// Failed or expired attempts before a task fails its job.
-    #[arg(long, default_value_t = 5)]
+    /// Failed or expired attempts before a task fails its job (1 to 100).
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = u32_in(1, 100))]
     max_attempts: u32,
-    /// Jobs queued or running at once; more are refused with a retry hint.
-    #[arg(long, default_value_t = 64)]
+    /// Jobs queued or running at once; more are refused with a retry hint (1 to 100,000).
+    #[arg(long, value_name = "N", default_value_t = 64, value_parser = usize_in(1, 100_000))]
     queue_capacity: usize,
-    /// Grace period after a worker disappears before its leases expire (ms).
-    #[arg(long, default_value_t = 2_000)]
+    /// Grace period after a worker disappears before its leases expire (ms, up to 600,000).
+    #[arg(long, value_name = "MS", default_value_t = 2_000, value_parser = u64_in(0, 600_000))]
     worker_grace_ms: u64,
-    /// Long-poll length of an idle worker's claim (ms).
-    #[arg(long, default_value_t = 2_000)]
+    /// Long-poll length of an idle worker's claim (ms, up to 30,000); keep it below the
+    /// workers' --claim-timeout-ms (default 8,000).
+    #[arg(long, value_name = "MS", default_value_t = 2_000, value_parser = u64_in(0, 30_000))]
     claim_wait_ms: u64,
     /// Serve the HTTP API and web viewer here (`off` disables it). Default 127.0.0.1:8080;
     /// when the default address is taken the coordinator runs without HTTP (with a warning).
@@ -63,17 +58,18 @@ struct Args {
     /// Do not serve HTTP (same as `--http off`).
     #[arg(long, conflicts_with = "http")]
     no_http: bool,
-    /// Largest accepted upload, bytes (also the mesh loader's file limit).
-    #[arg(long, value_name = "BYTES", default_value_t = 64 << 20)]
+    /// Largest accepted upload, bytes (also the mesh loader's file limit; 1 to 1 GiB).
+    #[arg(long, value_name = "BYTES", default_value_t = 64 << 20, value_parser = usize_in(1, 1 << 30))]
     max_upload_bytes: usize,
-    /// HTTP connections served at once; more wait until one closes.
-    #[arg(long, value_name = "N", default_value_t = 256)]
+    /// HTTP connections served at once; more wait until one closes (1 to 65,536).
+    #[arg(long, value_name = "N", default_value_t = 256, value_parser = usize_in(1, 65_536))]
     http_max_connections: usize,
-    /// Seconds a client has to send a request's headers (and a stalled body's next bytes).
-    #[arg(long, value_name = "S", default_value_t = 10)]
+    /// Seconds a client has to send a request's headers (and a stalled body's next bytes;
+    /// 1 to 3600).
+    #[arg(long, value_name = "S", default_value_t = 10, value_parser = u64_in(1, 3_600))]
     http_header_timeout: u64,
-    /// Seconds a client has to send a whole request body.
-    #[arg(long, value_name = "S", default_value_t = 120)]
+    /// Seconds a client has to send a whole request body (1 to 86,400).
+    #[arg(long, value_name = "S", default_value_t = 120, value_parser = u64_in(1, 86_400))]
     http_body_timeout: u64,
 }
 
@@ -89,10 +85,10 @@ fn http_config(args: &Args) -> anyhow::Result<Option<(HttpConfig, bool)>> {
     })?;
     let cfg = HttpConfig {
         addr,
-        max_upload_bytes: args.max_upload_bytes.max(1),
-        max_connections: args.http_max_connections.max(1),
-        header_timeout: Duration::from_secs(args.http_header_timeout.max(1)),
-        body_timeout: Duration::from_secs(args.http_body_timeout.max(1)),
+        max_upload_bytes: args.max_upload_bytes,
+        max_connections: args.http_max_connections,
+        header_timeout: Duration::from_secs(args.http_header_timeout),
+        body_timeout: Duration::from_secs(args.http_body_timeout),
         ..HttpConfig::default()
     };
     Ok(Some((cfg, explicit)))
@@ -114,7 +110,14 @@ async fn shutdown_signal() {
 }
 
 async fn run(args: Args) -> anyhow::Result<()> {
-    let keys = KeySpace::new(&args.prefix)?;
+    let keys = args.zenoh.keys();
+    if args.workers > 0 && args.worker_threads.saturating_mul(args.workers as usize) > MAX_THREADS {
+        anyhow::bail!(
+            "--worker-threads {} x --workers {} is more than {MAX_THREADS} compute threads",
+            args.worker_threads,
+            args.workers
+        );
+    }
     let mut http = http_config(&args)?;
     if let Some((h, false)) = &http {
         // The default address: if something else holds it, run without HTTP rather than fail.
@@ -127,33 +130,16 @@ async fn run(args: Args) -> anyhow::Result<()> {
             http = None;
         }
     }
-    let (mode, listen) = if args.connect.is_empty() {
-        let l = if args.listen.is_empty() {
-            vec![DEFAULT_ENDPOINT.to_string()]
-        } else {
-            args.listen.clone()
-        };
-        (Mode::Router, l)
-    } else {
-        (Mode::Client, Vec::new())
-    };
-    let config = zenoh_config(mode, &listen, &args.connect, args.zenoh_config.as_deref(), false)?;
-    let session = zenoh::open(config)
+    let resolved = args.zenoh.resolve(Program::Coordinator, &args.listen)?;
+    let described = resolved.describe();
+    let session = zenoh::open(resolved.config)
         .await
-        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
-    if mode == Mode::Router {
-        eprintln!("dnaas-coordinator: routing on {} (db {})", listen.join(", "), args.db.display());
-    } else {
-        eprintln!(
-            "dnaas-coordinator: connected to {} (db {})",
-            args.connect.join(", "),
-            args.db.display()
-        );
-    }
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session ({described}): {e}"))?;
+    eprintln!("dnaas-coordinator: {described} (db {})", args.db.display());
     let engine = EngineConfig {
-        lease_ms: args.lease_ms.max(100),
-        max_attempts: args.max_attempts.max(1),
-        max_active_jobs: args.queue_capacity.max(1),
+        lease_ms: args.lease_ms,
+        max_attempts: args.max_attempts,
+        max_active_jobs: args.queue_capacity,
         worker_grace_ms: args.worker_grace_ms,
         ..EngineConfig::default()
     };

@@ -214,6 +214,7 @@ impl Coordinator {
                 keys: cfg.keys.clone(),
                 mesh_cache: 8,
                 drain: Duration::from_secs(5),
+                timeouts: worker::Timeouts::default(),
                 faults: worker::Faults::default(),
             };
             let mut rx = stop_rx.clone();

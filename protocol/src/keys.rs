@@ -55,7 +55,7 @@ pub struct KeySpace {
 
 impl Default for KeySpace {
     fn default() -> Self {
-        KeySpace { prefix: "dnaas".to_string() }
+        KeySpace { prefix: crate::session::DEFAULT_PREFIX.to_string() }
     }
 }
 

@@ -8,10 +8,14 @@
 //!   every key.
 //! - [`msg`]: requests, replies, task specs and results, job events.
 //! - [`codec`]: bincode 2 behind a one-byte format version.
-//! - [`session`]: zenoh session configuration shared by every binary.
+//! - [`session`]: zenoh session configuration shared by every binary (mode, endpoints,
+//!   TLS; a `--zenoh-config` file's endpoints win over the defaults).
+//! - `cli` (feature `cli`, on by default): the shared clap flags and range-checked parsers.
 //! - [`rpc`]: request/reply over `get` with the settings every caller needs.
 #![warn(missing_docs)]
 
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod codec;
 pub mod ids;
 pub mod keys;

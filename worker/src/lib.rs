@@ -15,4 +15,4 @@ pub mod compute;
 mod mesh_cache;
 pub mod run;
 
-pub use run::{Faults, WorkerConfig, run};
+pub use run::{Faults, Timeouts, WorkerConfig, run};

@@ -51,17 +51,17 @@ impl MeshCache {
         keys: &KeySpace,
         pool: &Arc<rayon::ThreadPool>,
         hash: MeshHash,
+        timeout: Duration,
     ) -> Result<Arc<PreparedMesh>, TaskFailure> {
         let slot = self.slot(hash);
         let r = slot
             .get_or_try_init(|| async {
-                let blob: MeshBlob =
-                    rpc::call(session, &keys.mesh(&hash), &(), Duration::from_secs(30))
-                        .await
-                        .map_err(|e| TaskFailure {
-                            retryable: true,
-                            message: format!("cannot fetch mesh {hash}: {e}"),
-                        })?;
+                let blob: MeshBlob = rpc::call(session, &keys.mesh(&hash), &(), timeout)
+                    .await
+                    .map_err(|e| TaskFailure {
+                        retryable: true,
+                        message: format!("cannot fetch mesh {hash}: {e}"),
+                    })?;
                 let pool = pool.clone();
                 let (tx, rx) = tokio::sync::oneshot::channel();
                 pool.spawn(move || {

@@ -46,8 +46,47 @@ pub struct WorkerConfig {
     pub mesh_cache: usize,
     /// How long to let running tasks finish at shutdown before handing them back.
     pub drain: Duration,
+    /// Request timeouts and retry pacing.
+    pub timeouts: Timeouts,
     /// Fault injection for tests.
     pub faults: Faults,
+}
+
+/// How long the worker waits for each kind of reply, and how it paces retries. The
+/// defaults suit a coordinator with the default 2 s claim long-poll and 10 s leases.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Timeouts {
+    /// A claim (long-poll); must exceed the coordinator's `--claim-wait-ms`.
+    pub claim: Duration,
+    /// A renewal of the held leases.
+    pub renew: Duration,
+    /// One delivery of a result (the coordinator replies once it is durable).
+    pub complete: Duration,
+    /// One mesh fetch.
+    pub fetch: Duration,
+    /// Handing back an unfinished lease at shutdown.
+    pub release: Duration,
+    /// First retry delay after a failed claim or delivery; doubles per failure.
+    pub retry_min: Duration,
+    /// Longest retry delay.
+    pub retry_max: Duration,
+    /// How long to keep delivering one result before leaving it to its lease's expiry.
+    pub give_up: Duration,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Timeouts {
+            claim: Duration::from_secs(8),
+            renew: Duration::from_secs(3),
+            complete: Duration::from_secs(10),
+            fetch: Duration::from_secs(30),
+            release: Duration::from_secs(2),
+            retry_min: Duration::from_millis(100),
+            retry_max: Duration::from_secs(2),
+            give_up: Duration::from_secs(600),
+        }
+    }
 }
 
 struct Held {
@@ -75,14 +114,18 @@ pub enum WorkerError {
     Zenoh(String),
 }
 
-fn backoff(attempt: u32) -> Duration {
-    let ms = (100u64 << attempt.min(5)).min(2_000);
+/// The delay before retry number `attempt` (from 1): `retry_min` doubling up to
+/// `retry_max`, plus up to `retry_min` of jitter.
+fn backoff(t: &Timeouts, attempt: u32) -> Duration {
+    let min = t.retry_min.as_millis() as u64;
+    let max = t.retry_max.as_millis() as u64;
+    let ms = min.saturating_mul(1u64 << attempt.saturating_sub(1).min(16)).min(max);
     // Jitter from the wall clock's sub-second part spreads retries of many workers apart.
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
-    let jitter = nanos as u64 % 100;
+    let jitter = nanos as u64 % (min + 1);
     Duration::from_millis(ms + jitter)
 }
 
@@ -140,7 +183,7 @@ pub async fn run(
                 &shared.session,
                 &shared.cfg.keys.queue_complete(),
                 &req,
-                Duration::from_secs(2),
+                shared.cfg.timeouts.release,
             )
             .await;
         }
@@ -170,7 +213,8 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
             capacity: shared.cfg.slots,
         };
         let key = shared.cfg.keys.queue_claim();
-        let call = rpc::call::<_, ClaimReply>(&shared.session, &key, &req, Duration::from_secs(8));
+        let call =
+            rpc::call::<_, ClaimReply>(&shared.session, &key, &req, shared.cfg.timeouts.claim);
         let reply = tokio::select! {
             _ = stop.wait_for(|s| *s) => return,
             r = call => r,
@@ -207,7 +251,7 @@ async fn claim_loop(shared: Arc<Shared>, slots: Arc<Semaphore>, mut stop: watch:
                 }
                 tokio::select! {
                     _ = stop.wait_for(|s| *s) => return,
-                    _ = tokio::time::sleep(backoff(failures)) => {}
+                    _ = tokio::time::sleep(backoff(&shared.cfg.timeouts, failures)) => {}
                 }
             }
         }
@@ -237,7 +281,7 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
             &shared.session,
             &shared.cfg.keys.queue_renew(),
             &req,
-            Duration::from_secs(3),
+            shared.cfg.timeouts.renew,
         )
         .await
         {
@@ -258,7 +302,11 @@ async fn renew_loop(shared: Arc<Shared>, mut stop: watch::Receiver<bool>) {
 async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
     let mesh = match spec_mesh(&lease.spec) {
         Some(h) => {
-            match shared.meshes.get(&shared.session, &shared.cfg.keys, &shared.pool, h).await {
+            match shared
+                .meshes
+                .get(&shared.session, &shared.cfg.keys, &shared.pool, h, shared.cfg.timeouts.fetch)
+                .await
+            {
                 Ok(m) => Some(m),
                 Err(f) => {
                     return TaskOutcome::Failed { retryable: f.retryable, message: f.message };
@@ -300,9 +348,9 @@ async fn handle_lease(shared: &Arc<Shared>, lease: Lease) {
 }
 
 /// Delivers a result until the coordinator acknowledges it (it replies only once the
-/// result is persisted), the lease is reported lost, or ten minutes pass.
+/// result is persisted), the lease is reported lost, or `timeouts.give_up` passes.
 async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
-    let give_up = Instant::now() + Duration::from_secs(600);
+    let give_up = Instant::now() + shared.cfg.timeouts.give_up;
     let mut attempt = 0;
     while Instant::now() < give_up {
         if lock(&shared.held).get(&req.task).is_some_and(|h| h.lost) {
@@ -312,7 +360,7 @@ async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
             &shared.session,
             &shared.cfg.keys.queue_complete(),
             req,
-            Duration::from_secs(10),
+            shared.cfg.timeouts.complete,
         )
         .await
         {
@@ -325,7 +373,7 @@ async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
             Err(e) => {
                 attempt += 1;
                 tracing::warn!(task = %req.task, error = %e, "result not acknowledged; retrying");
-                tokio::time::sleep(backoff(attempt)).await;
+                tokio::time::sleep(backoff(&shared.cfg.timeouts, attempt)).await;
             }
         }
     }

@@ -14,7 +14,7 @@ use coordinator::http::HttpConfig;
 use coordinator::{Coordinator, CoordinatorConfig};
 use http_body_util::BodyExt;
 use protocol::KeySpace;
-use protocol::session::{Mode, zenoh_config};
+use protocol::session::{Program, SessionSpec, resolve};
 use tower::ServiceExt;
 
 /// A running coordinator and what it needs to stay alive.
@@ -39,7 +39,7 @@ impl Default for Opts {
 
 /// Starts a coordinator on its own zenoh session.
 pub async fn start(opts: Opts) -> Service {
-    let mut config = zenoh_config(Mode::Router, &[], &[], None, false).unwrap();
+    let mut config = resolve(Program::Coordinator, &SessionSpec::default()).unwrap().config;
     config.insert_json5("listen/endpoints", "[]").unwrap();
     let session = zenoh::open(config).await.unwrap();
     let dir = tempfile::tempdir().unwrap();

@@ -21,7 +21,7 @@ use dnaas_tests::{Cluster, read_set};
 use planner::mesh::{LoadOptions, MeshHash, load};
 use planner::shapes::subdivide;
 use protocol::msg::{GraspsReply, JobState, StatusReply, Submission, SubmitReply};
-use protocol::session::{Mode, zenoh_config};
+use protocol::session::{Program, SessionSpec, resolve};
 use protocol::{JobId, KeySpace, ParamsHash, rpc};
 
 /// Queue, embedded-cluster and cached-read benchmarks.
@@ -61,7 +61,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 async fn session(endpoint: &str) -> Result<zenoh::Session> {
-    let cfg = zenoh_config(Mode::Client, &[], &[endpoint.to_string()], None, false)?;
+    let spec = SessionSpec { connect: vec![endpoint.to_string()], ..SessionSpec::default() };
+    let cfg = resolve(Program::Client, &spec)?.config;
     zenoh::open(cfg).await.map_err(|e| anyhow!("zenoh: {e}"))
 }
 
