@@ -19,7 +19,7 @@ pub(crate) fn max_bytes() -> usize {
 
 /// `limit` bytes in words: `67108864 bytes (64 MiB)`.
 fn limit_words(limit: usize) -> String {
-    if limit % (1 << 20) == 0 {
+    if limit.is_multiple_of(1 << 20) {
         format!("{limit} bytes ({} MiB)", limit >> 20)
     } else {
         format!("{limit} bytes")
