@@ -39,8 +39,9 @@ cleanup() {
 }
 trap cleanup EXIT
 
-# A private copy: a target dir shared with another checkout may relink the binary.
-cp "$bin" "$work/dnaas-coordinator"
+# A private copy (a hard link when it can: cargo replaces a relinked binary by a new file, so
+# the link keeps this one): a target dir shared with another checkout may relink the binary.
+ln "$bin" "$work/dnaas-coordinator" 2>/dev/null || cp "$bin" "$work/dnaas-coordinator"
 "$work/dnaas-coordinator" --workers 1 --http "127.0.0.1:$http_port" \
   --listen "tcp/127.0.0.1:$zenoh_port" --db "$work/db" >"$log" 2>&1 &
 pid=$!

@@ -69,11 +69,12 @@ pub(crate) fn openapi() -> Value {
                 "type": "object", "properties": { "params_hash": { "type": "string" },
                 "job_id": { "type": "string" },
                 "created": { "type": "integer", "description": "ms since the Unix epoch" } } } })),
-              "404": err("no such mesh") } }
+              "400": err("malformed hash"), "404": err("no such mesh") } }
         },
         "/api/v1/meshes/{hash}/grasp-sets/{params_hash}": {
           "get": { "summary": "A cached grasp set", "parameters": [hash.clone(), params_hash],
-            "responses": { "200": ok_json("the grasp set", set()), "404": err("not cached") } }
+            "responses": { "200": ok_json("the grasp set", set()),
+                           "400": err("malformed mesh or params hash"), "404": err("not cached") } }
         },
         "/api/v1/jobs": {
           "post": { "summary": "Plan grasps for a stored mesh",
@@ -93,24 +94,26 @@ pub(crate) fn openapi() -> Value {
         },
         "/api/v1/jobs/{job}": {
           "get": { "summary": "A job's state and progress", "parameters": [job.clone()],
-            "responses": { "200": ok_json("the status", status()), "404": err("no such job") } }
+            "responses": { "200": ok_json("the status", status()),
+                           "400": err("malformed job id"), "404": err("no such job") } }
         },
         "/api/v1/jobs/{job}/events": {
           "get": { "summary": "Server-sent events: progress per stage, then done, failed or cancelled",
             "parameters": [job.clone()],
             "responses": { "200": { "description": "an event stream", "content": {
               "text/event-stream": { "schema": { "type": "string" } } } },
-              "404": err("no such job") } }
+              "400": err("malformed job id"), "404": err("no such job") } }
         },
         "/api/v1/jobs/{job}/grasps": {
           "get": { "summary": "The grasp set of a done job", "parameters": [job.clone()],
-            "responses": { "200": ok_json("the grasp set", set()), "404": err("no such job"),
+            "responses": { "200": ok_json("the grasp set", set()),
+                           "400": err("malformed job id"), "404": err("no such job"),
                            "409": err("the job is not done") } }
         },
         "/api/v1/jobs/{job}/cancel": {
           "post": { "summary": "Cancel a job", "parameters": [job.clone()],
             "responses": { "200": ok_json("the status after cancelling", status()),
-                           "404": err("no such job") } }
+                           "400": err("malformed job id"), "404": err("no such job") } }
         },
         "/api/v1/gripper": {
           "get": { "summary": "The gripper geometry as OBJ (grasp frame)",
@@ -209,5 +212,24 @@ mod tests {
         assert!(undocumented.is_empty(), "routes missing from openapi.json: {undocumented:?}");
         assert!(unrouted.is_empty(), "openapi.json documents unrouted paths: {unrouted:?}");
         assert_eq!(doc["openapi"], "3.1.0");
+    }
+
+    /// Every path parameter is parsed and a malformed one refused with 400, so every
+    /// operation with one documents 400 (schemathesis found five that did not).
+    #[test]
+    fn every_operation_with_a_path_parameter_documents_400() {
+        let doc = openapi();
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            if !path.contains('{') {
+                continue;
+            }
+            for (method, op) in item.as_object().unwrap() {
+                assert!(
+                    op["responses"].get("400").is_some(),
+                    "{} {path} does not document 400",
+                    method.to_uppercase()
+                );
+            }
+        }
     }
 }
