@@ -4,12 +4,22 @@
 
 use crate::math::{Point3, Vec3};
 
+/// `|(a-p) . ((b-p) x (c-p))|` below this fraction of `|a-p| |b-p| |c-p|`: `p` lies in the
+/// triangle's plane.
+const COPLANAR: f64 = 1e-12;
+
 /// Signed solid angle of triangle `(a, b, c)` seen from `p` (positive when the triangle is
 /// counter-clockwise seen from `p`), in steradians.
 pub(crate) fn solid_angle(p: &Point3, a: &Point3, b: &Point3, c: &Point3) -> f64 {
     let (ra, rb, rc): (Vec3, Vec3, Vec3) = (a - p, b - p, c - p);
     let (la, lb, lc) = (ra.norm(), rb.norm(), rc.norm());
     let num = ra.dot(&rb.cross(&rc));
+    // `p` in the triangle's plane (up to rounding): seen edge-on the angle is 0, or +-2 pi
+    // with the sign of the rounding noise when `p` lies on the triangle itself. Count 0, so
+    // a point on a surface gets the same winding number whatever the corner order.
+    if num.abs() <= COPLANAR * la * lb * lc {
+        return 0.0;
+    }
     let den = la * lb * lc + ra.dot(&rb) * lc + ra.dot(&rc) * lb + rb.dot(&rc) * la;
     2.0 * num.atan2(den)
 }

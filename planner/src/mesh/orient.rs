@@ -8,7 +8,8 @@
 //! number of other closed patches (winding-number test).
 //!
 //! A patch whose volume is zero up to rounding (flat, or a face and its duplicate) has no
-//! inside: it keeps the winding of its seed face and contains no other patch.
+//! inside: it keeps the winding of its seed face and contains no other patch. A patch whose
+//! test point lies on a closed patch's surface is not inside it.
 //!
 //! The result is idempotent: running it on its own output flips nothing, because the walk
 //! depends only on the undirected adjacency and face indices, and a patch is turned only when
@@ -21,6 +22,8 @@ use crate::math::Point3;
 /// A patch whose signed volume is below this fraction of the sum of its faces' volume terms
 /// counts as flat: it keeps the winding of its seed face.
 const FLAT_VOLUME: f64 = 1e-9;
+/// A winding number within this of 1/2 means the point lies on the surface (not inside).
+const ON_SURFACE: f64 = 1e-6;
 /// More (patch, closed patch) pairs than this and cavities are not looked for.
 const MAX_NESTING_PAIRS: usize = 4_000_000;
 /// More triangle solid angles than this in total and cavities are not looked for further.
@@ -228,7 +231,9 @@ fn nesting_depths(
             }
             budget -= faces.len();
             let w = winding_number(&point, positions, triangles, faces, |f| parity[f as usize]);
-            if w.abs() > 0.5 {
+            // A point on the closed patch's surface has |w| = 1/2 up to rounding: that is
+            // not inside, whatever the rounding says.
+            if w.abs() > 0.5 + ON_SURFACE {
                 depth[k] += 1;
             }
         }
