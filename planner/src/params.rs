@@ -171,7 +171,7 @@ pub fn from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Json
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
     /// A numeric parameter is NaN, infinite or outside its range.
-    #[error("{name} = {value} is out of range: expected {range}")]
+    #[error("{name} = {} is out of range: expected {range}", crate::display::Num(*.value))]
     OutOfRange {
         /// Parameter name as on the command line.
         name: &'static str,

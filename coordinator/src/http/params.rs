@@ -4,10 +4,15 @@
 //! `ParamOverrides`, which the client's flags map through too; and the JSON reader that
 //! names the path of a bad field (`planner::params::from_json`).
 
+/// Longest message about a bad JSON body (it echoes field names and values).
+const MAX_MESSAGE_CHARS: usize = 240;
+
 /// Parses JSON naming the path of a bad or unknown field (`params.gripper: unknown field
-/// `x``): the planner's [`planner::params::from_json`], which the fuzz target runs too.
+/// `x``), the message cut to 240 characters: the planner's [`planner::params::from_json`],
+/// which the fuzz target runs too.
 pub(crate) fn from_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
-    planner::params::from_json(bytes).map_err(|e| e.to_string())
+    planner::params::from_json(bytes)
+        .map_err(|e| planner::display::excerpt(&e.to_string(), MAX_MESSAGE_CHARS))
 }
 
 #[cfg(test)]
