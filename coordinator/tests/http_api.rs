@@ -86,7 +86,10 @@ async fn upload_list_and_download_a_mesh() {
     assert_eq!((a.status, a.json()), (200, serde_json::json!([])));
     let a = get(&r, &format!("/api/v1/meshes/{ZERO_HASH}/grasp-sets")).await;
     assert_eq!((a.status, a.code().as_str()), (404, "unknown_mesh"));
+    // A stored mesh without a set for these params is not an unknown mesh.
     let a = get(&r, &format!("/api/v1/meshes/{hash}/grasp-sets/{ZERO_HASH}")).await;
+    assert_eq!((a.status, a.code().as_str()), (404, "unknown_grasp_set"));
+    let a = get(&r, &format!("/api/v1/meshes/{ZERO_HASH}/grasp-sets/{ZERO_HASH}")).await;
     assert_eq!((a.status, a.code().as_str()), (404, "unknown_mesh"));
     let a = get(&r, &format!("/api/v1/meshes/{ZERO_HASH}")).await;
     assert_eq!((a.status, a.code().as_str()), (404, "unknown_mesh"));

@@ -12,8 +12,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-/// Path of a workspace binary built by cargo.
+/// Path of a workspace binary built by cargo (or in `$DNAAS_BIN_DIR` when set: to run the
+/// tests against other builds, e.g. an older coordinator to see a test fail).
 pub fn bin(name: &str) -> PathBuf {
+    if let Some(dir) = std::env::var_os("DNAAS_BIN_DIR") {
+        return PathBuf::from(dir).join(name);
+    }
     let exe = std::env::current_exe().expect("test executable path");
     // Tests run from `target/<profile>/deps/`; binaries (benches) from `target/<profile>/`.
     let mut dir = exe.parent().expect("target dir");

@@ -512,10 +512,21 @@ fn only_a_really_corrupt_database_is_moved_aside_and_the_log_says_how_to_restore
         .collect::<Vec<_>>();
 
     let mut quarantined = 0;
-    for (name, damage) in [("truncated", 0u8), ("bit-flipped", 1u8), ("zeroed", 2u8)] {
+    // sled recovers from a torn or damaged log by itself (it opens, keeping what verifies):
+    // those copies must not be moved aside. A garbled configuration is corruption it reports.
+    for (name, damage) in
+        [("truncated", 0u8), ("bit-flipped", 1u8), ("zeroed", 2u8), ("garbled-conf", 3u8)]
+    {
         let copy = c.path(&format!("copy-{name}"));
         copy_dir(&c.db, &copy);
-        for f in files(&copy) {
+        if damage == 3 {
+            std::fs::write(
+                copy.join("conf"),
+                b"segment_size: banana\nuse_compression: ?\n\0\0\0\0",
+            )
+            .unwrap();
+        }
+        for f in files(&copy).into_iter().filter(|_| damage < 3) {
             let mut bytes = std::fs::read(&f).unwrap();
             if bytes.len() < 16 || f.file_name().is_some_and(|n| n == "conf") {
                 continue;
@@ -588,4 +599,77 @@ fn signal_term_and_wait(c: &mut Cluster) {
             std::thread::sleep(Duration::from_millis(50));
         }
     }
+}
+
+fn rss_kib(pid: u32) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    s.lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// The coordinator's memory after 1k and after 10k one-task no-op jobs (bounded state: the
+/// second figure should not be ten times the first). Run with
+/// `cargo test -p dnaas-tests --test storage_faults -- --ignored --nocapture memory`.
+#[test]
+#[ignore = "a measurement (about a minute), not a check"]
+fn memory_after_1k_and_10k_noop_jobs() {
+    use protocol::msg::{JobState, StatusReply, Submission, SubmitReply};
+    use protocol::session::{Mode, zenoh_config};
+    use protocol::{KeySpace, rpc};
+
+    let mut c = Cluster::new();
+    c.start_coordinator(&["--workers", "2", "--worker-slots", "8", "--queue-capacity", "256"]);
+    let pid = c.coordinator.as_ref().unwrap().id();
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
+    let endpoint = c.endpoint();
+    rt.block_on(async move {
+        let cfg = zenoh_config(Mode::Client, &[], &[endpoint], None, false).unwrap();
+        let session = zenoh::open(cfg).await.unwrap();
+        let keys = KeySpace::new("dnaas").unwrap();
+        let start = Instant::now();
+        let mut submitted = 0u32;
+        for target in [1_000u32, 10_000] {
+            let mut last = None;
+            while submitted < target {
+                let batch: Vec<_> = (0..64.min(target - submitted))
+                    .map(|_| {
+                        let (s, k) = (session.clone(), keys.jobs_submit());
+                        tokio::spawn(async move {
+                            rpc::call::<_, SubmitReply>(&s, &k, &Submission::Noop { tasks: 1 }, T)
+                                .await
+                        })
+                    })
+                    .collect();
+                for h in batch {
+                    match h.await.unwrap() {
+                        Ok(SubmitReply::Accepted { job, .. }) => {
+                            submitted += 1;
+                            last = Some(job);
+                        }
+                        Ok(SubmitReply::Refused(_)) => {
+                            tokio::time::sleep(Duration::from_millis(20)).await
+                        }
+                        other => panic!("{other:?}"),
+                    }
+                }
+            }
+            let job = last.unwrap();
+            loop {
+                let r: StatusReply =
+                    rpc::call(&session, &keys.job_status(&job), &(), T).await.unwrap();
+                if matches!(r, StatusReply::Status(s) if s.state == JobState::Done) {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            tokio::time::sleep(Duration::from_secs(2)).await;
+            println!(
+                "after {target} no-op jobs ({:.0} s): coordinator RSS {} MiB",
+                start.elapsed().as_secs_f64(),
+                rss_kib(pid) / 1024
+            );
+        }
+    });
 }
