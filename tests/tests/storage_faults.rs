@@ -616,7 +616,7 @@ fn rss_kib(pid: u32) -> u64 {
 #[ignore = "a measurement (about a minute), not a check"]
 fn memory_after_1k_and_10k_noop_jobs() {
     use protocol::msg::{JobState, StatusReply, Submission, SubmitReply};
-    use protocol::session::{Mode, zenoh_config};
+    use protocol::session::{Program, SessionSpec, resolve};
     use protocol::{KeySpace, rpc};
 
     let mut c = Cluster::new();
@@ -625,7 +625,8 @@ fn memory_after_1k_and_10k_noop_jobs() {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     let endpoint = c.endpoint();
     rt.block_on(async move {
-        let cfg = zenoh_config(Mode::Client, &[], &[endpoint], None, false).unwrap();
+        let spec = SessionSpec { connect: vec![endpoint], ..SessionSpec::default() };
+        let cfg = resolve(Program::Client, &spec).unwrap().config;
         let session = zenoh::open(cfg).await.unwrap();
         let keys = KeySpace::new("dnaas").unwrap();
         let start = Instant::now();

@@ -52,7 +52,9 @@ pub(crate) fn openapi() -> Value {
             "responses": {
               "201": ok_json("stored", json!({ "$ref": "#/components/schemas/MeshUploaded" })),
               "400": err("bad query"), "408": err("the body was too slow"),
-              "413": err("over the upload limit"), "422": err("the mesh was refused") } },
+              "413": err("over the upload limit"), "422": err("the mesh was refused"),
+              "503": err("storage failed (see Retry-After)"),
+              "507": err("the coordinator's disk is full: nothing was stored (see Retry-After)") } },
           "get": { "summary": "The stored meshes, newest first",
             "responses": { "200": ok_json("the meshes", json!({ "type": "object",
               "properties": { "meshes": { "type": "array", "items": {
@@ -86,7 +88,9 @@ pub(crate) fn openapi() -> Value {
                 "warnings": { "type": "array", "items": { "type": "string" } } } })),
               "200": ok_json("cached: the grasp set itself", set()),
               "400": err("malformed request, unknown field or parameter out of range"),
-              "404": err("no such mesh"), "503": err("queue full (see Retry-After)") } },
+              "404": err("no such mesh"),
+              "503": err("queue full or storage failed (see Retry-After)"),
+              "507": err("the coordinator's disk is full: nothing was queued (see Retry-After)") } },
           "get": { "summary": "Recent jobs, newest first",
             "responses": { "200": ok_json("the jobs", json!({ "type": "object", "properties": {
               "jobs": { "type": "array", "items": status() } } })) } }
