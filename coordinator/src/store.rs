@@ -485,13 +485,12 @@ impl Storage for SledStore {
     }
 
     fn reopen(&self) -> Result<(), StoreError> {
-        // A directory that takes no writes cannot be reopened usefully; until it does, the
-        // old handle keeps serving reads.
-        probe_writable(&self.cfg.dir)
-            .map_err(|io| fault(classify_io(&io), &self.cfg.dir, io.to_string()))?;
         let mut g = self.trees.write().unwrap_or_else(PoisonError::into_inner);
         // sled's file lock is per open file: the old handle must be gone before reopening.
         *g = None;
+        // A directory that takes no writes cannot be reopened usefully.
+        probe_writable(&self.cfg.dir)
+            .map_err(|io| fault(classify_io(&io), &self.cfg.dir, io.to_string()))?;
         let t = open_sled(&self.cfg)?;
         *g = Some(t);
         *self.fault.lock().unwrap_or_else(PoisonError::into_inner) = None;
