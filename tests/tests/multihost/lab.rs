@@ -1,0 +1,329 @@
+//! A cluster spread over the hosts of a [`Net`]: real `dnaas-coordinator`, `dnaas-worker`
+//! and `dnaas` processes started with `ip netns exec NS ...`, each logging to a file of its
+//! own in a temporary folder, with bounded waits that poll observed state and print every
+//! log when they give up.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use dnaas_tests::{Output, bin, signal, wait_output};
+
+use crate::net::{Host, Net};
+
+/// zenoh port of the coordinator (or router) on its host; the namespaces are private, so
+/// a fixed port cannot clash.
+pub const PORT: u16 = 7447;
+
+/// Log filter of every process: our info lines, zenoh's warnings.
+const RUST_LOG: &str = "info,zenoh=warn";
+
+/// One multi-host cluster. Dropping it kills its processes, then (through [`Net`]) every
+/// namespace, link and the bridge.
+pub struct Lab {
+    /// Processes by name (`coordinator`, worker ids).
+    procs: BTreeMap<String, Child>,
+    /// Every process name ever started (their logs stay).
+    names: std::collections::BTreeSet<String>,
+    /// Coordinator arguments, for restarts.
+    coordinator_args: Vec<String>,
+    /// `tcp` or `tls`.
+    scheme: &'static str,
+    /// How the coordinator joins zenoh (default: it routes, listening on the endpoint).
+    coordinator_net: Vec<String>,
+    /// Extra arguments of every `dnaas` call (a `--zenoh-config` with a certificate).
+    pub client_extra: Vec<String>,
+    /// The host of the coordinator (the router).
+    pub server: Host,
+    /// The host the `dnaas` client runs on.
+    pub client_host: Host,
+    /// The network (dropped after the processes are killed).
+    pub net: Net,
+    /// Logs, databases, outputs.
+    pub dir: tempfile::TempDir,
+}
+
+impl Lab {
+    /// A network with the coordinator's host `h1` (10.77.0.1) and the client's host `h4`
+    /// (10.77.0.4); workers' hosts are added with [`Net::add_host`].
+    pub fn new() -> Lab {
+        let mut net = Net::new();
+        let server = net.add_host("h1", 1);
+        let client_host = net.add_host("h4", 4);
+        Lab {
+            procs: BTreeMap::new(),
+            names: Default::default(),
+            coordinator_args: Vec::new(),
+            scheme: "tcp",
+            coordinator_net: Vec::new(),
+            client_extra: Vec::new(),
+            server,
+            client_host,
+            net,
+            dir: tempfile::tempdir().expect("tempdir"),
+        }
+    }
+
+    /// The endpoint every remote process connects to.
+    pub fn endpoint(&self) -> String {
+        format!("{}/{}:{PORT}", self.scheme, self.server.addr)
+    }
+
+    /// Switches to TLS endpoints with a separate router: the coordinator then connects to
+    /// it with `coordinator_net` (a config file with its certificate), and every `dnaas`
+    /// call adds `client_extra`.
+    pub fn use_tls(&mut self, coordinator_net: Vec<String>, client_extra: Vec<String>) {
+        self.scheme = "tls";
+        self.coordinator_net = coordinator_net;
+        self.client_extra = client_extra;
+    }
+
+    /// A path in the lab's folder.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    fn log_path(&self, name: &str) -> PathBuf {
+        self.path(&format!("{name}.log"))
+    }
+
+    /// Process `name`'s log so far.
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.log_path(name)).unwrap_or_default()
+    }
+
+    /// Starts `binary ARGS` inside `host`'s namespace as process `name` (log appended).
+    pub fn spawn(&mut self, host: &Host, name: &str, binary: &str, args: &[String]) {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.log_path(name))
+            .expect("log file");
+        let child = Command::new("ip")
+            .args(["netns", "exec", &host.ns])
+            .arg(bin(binary))
+            .args(args)
+            .env("RUST_LOG", RUST_LOG)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {binary} in {}: {e}", host.ns));
+        self.names.insert(name.to_string());
+        if let Some(mut old) = self.procs.insert(name.to_string(), child) {
+            let _ = old.kill();
+            let _ = old.wait();
+        }
+    }
+
+    /// Whether process `name` is still running.
+    pub fn running(&mut self, name: &str) -> bool {
+        self.procs.get_mut(name).is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+
+    /// Starts the coordinator on the server host, routing on [`Lab::endpoint`], with
+    /// `args` (remembered for restarts) and no in-process workers.
+    pub fn start_coordinator(&mut self, args: &[&str]) {
+        self.coordinator_args = args.iter().map(|s| s.to_string()).collect();
+        self.restart_coordinator();
+    }
+
+    /// Starts the coordinator again with the same arguments and database; waits until a
+    /// client on the client host gets an answer from it.
+    pub fn restart_coordinator(&mut self) {
+        let mut args = if self.coordinator_net.is_empty() {
+            vec!["--listen".to_string(), self.endpoint()]
+        } else {
+            let mut v = self.coordinator_net.clone();
+            v.extend(["--connect".to_string(), self.endpoint()]);
+            v
+        };
+        args.extend([
+            "--no-http".into(),
+            "--workers".into(),
+            "0".into(),
+            "--db".into(),
+            self.path("db").display().to_string(),
+        ]);
+        args.extend(self.coordinator_args.iter().cloned());
+        let server = self.server.clone();
+        self.spawn(&server, "coordinator", "dnaas-coordinator", &args);
+        self.wait(Duration::from_secs(60), "the coordinator answers `dnaas list`", |lab| {
+            (lab.client(&["list"], Duration::from_secs(20)).code() == 0).then_some(())
+        });
+    }
+
+    /// Kills process `name` with SIGKILL and reaps it.
+    pub fn kill(&mut self, name: &str) {
+        if let Some(mut c) = self.procs.remove(name) {
+            signal(&c, "KILL");
+            let _ = c.wait();
+        }
+    }
+
+    /// Starts worker `id` on `host` (one thread, `slots` leases).
+    pub fn start_worker(&mut self, host: &Host, id: &str, slots: u32) {
+        self.start_worker_with(host, id, slots, &[]);
+    }
+
+    /// Starts worker `id` on `host` with extra arguments (a `--zenoh-config`).
+    pub fn start_worker_with(&mut self, host: &Host, id: &str, slots: u32, extra: &[String]) {
+        let mut args: Vec<String> = [
+            "--connect",
+            &self.endpoint(),
+            "--id",
+            id,
+            "--threads",
+            "1",
+            "--slots",
+            &slots.to_string(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        args.extend(extra.iter().cloned());
+        self.spawn(host, id, "dnaas-worker", &args);
+    }
+
+    /// Starts `dnaas ARGS --connect <endpoint>` on the client host without waiting.
+    pub fn spawn_client(&self, args: &[&str]) -> Child {
+        self.spawn_client_as(&self.client_extra, args)
+    }
+
+    /// Like [`Lab::spawn_client`] with `extra` instead of the usual extra arguments.
+    pub fn spawn_client_as(&self, extra: &[String], args: &[&str]) -> Child {
+        Command::new("ip")
+            .args(["netns", "exec", &self.client_host.ns])
+            .arg(bin("dnaas"))
+            .args(args)
+            .arg("--connect")
+            .arg(self.endpoint())
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn dnaas")
+    }
+
+    /// Runs `dnaas ARGS --connect <endpoint>` on the client host, at most `timeout`.
+    pub fn client(&self, args: &[&str], timeout: Duration) -> Output {
+        wait_output(self.spawn_client(args), timeout, &format!("dnaas {}", args.join(" ")))
+    }
+
+    /// `dnaas workers` as a map from worker id to its entry, or `None` if it failed.
+    pub fn workers(&self) -> Option<BTreeMap<String, serde_json::Value>> {
+        let o = self.client(&["workers"], Duration::from_secs(30));
+        if o.code() != 0 {
+            return None;
+        }
+        let v: serde_json::Value = serde_json::from_str(&o.stdout).ok()?;
+        Some(
+            v.as_array()?
+                .iter()
+                .filter_map(|w| Some((w["worker"].as_str()?.to_string(), w.clone())))
+                .collect(),
+        )
+    }
+
+    /// One field of worker `id` in `dnaas workers` (None if absent or the call failed).
+    pub fn worker_field(&self, id: &str, field: &str) -> Option<serde_json::Value> {
+        self.workers()?.get(id).map(|w| w[field].clone())
+    }
+
+    /// `dnaas status JOB`, or `None` if it failed.
+    pub fn status(&self, job: &str) -> Option<serde_json::Value> {
+        let o = self.client(&["status", job], Duration::from_secs(30));
+        if o.code() != 0 {
+            return None;
+        }
+        serde_json::from_str(&o.stdout).ok()
+    }
+
+    /// Submits a job (without waiting) and returns its id.
+    pub fn submit(&self, args: &[&str]) -> String {
+        let mut all = vec!["submit"];
+        all.extend_from_slice(args);
+        let o = self.client(&all, Duration::from_secs(60));
+        assert_eq!(o.code(), 0, "submit failed: {}", o.stderr);
+        o.stdout.trim().to_string()
+    }
+
+    /// Polls `f` until it returns `Some`, at most `timeout`; past that panics with `what`
+    /// and every process's log.
+    pub fn wait<T>(
+        &self,
+        timeout: Duration,
+        what: &str,
+        mut f: impl FnMut(&Lab) -> Option<T>,
+    ) -> T {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(v) = f(self) {
+                return v;
+            }
+            if Instant::now() > deadline {
+                panic!("timed out after {timeout:?} waiting until {what}\n{}", self.all_logs());
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// Waits until job `job` is done (panics if it fails or is cancelled).
+    pub fn wait_done(&self, job: &str, timeout: Duration) {
+        self.wait(timeout, &format!("job {job} is done"), |lab| {
+            let s = lab.status(job)?;
+            match s["state"].as_str() {
+                Some("done") => Some(()),
+                Some("failed") | Some("cancelled") => {
+                    panic!("job {job} ended badly: {s}\n{}", lab.all_logs())
+                }
+                _ => None,
+            }
+        });
+    }
+
+    /// Tasks of `job` done so far (all stages), and whether it is done.
+    pub fn progress(&self, job: &str) -> Option<(u64, bool)> {
+        let s = self.status(job)?;
+        let done = s["progress"]
+            .as_array()?
+            .iter()
+            .map(|p| p["done"].as_u64().unwrap_or(0))
+            .sum::<u64>();
+        Some((done, s["state"].as_str() == Some("done")))
+    }
+
+    /// Fetches job `job`'s grasp set into `file` and reads it back (without timings).
+    pub fn grasps(&self, job: &str, file: &str) -> serde_json::Value {
+        let out = self.path(file);
+        let o = self.client(
+            &["grasps", "--job", job, "--out", &out.display().to_string()],
+            Duration::from_secs(60),
+        );
+        assert_eq!(o.code(), 0, "dnaas grasps failed: {}", o.stderr);
+        dnaas_tests::read_set(&out)
+    }
+
+    /// The last lines of every log, for failure messages.
+    pub fn all_logs(&self) -> String {
+        let mut s = String::new();
+        for name in &self.names {
+            let log = self.log(name);
+            let lines: Vec<&str> = log.lines().collect();
+            let tail = &lines[lines.len().saturating_sub(40)..];
+            s.push_str(&format!("----- {name} (last {} lines)\n{}\n", tail.len(), tail.join("\n")));
+        }
+        s
+    }
+}
+
+impl Drop for Lab {
+    fn drop(&mut self) {
+        for c in self.procs.values_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}

@@ -1,0 +1,115 @@
+//! A raw zenoh client for the access-control case: this test executable, started again
+//! inside a host's namespace (`ip netns exec NS <this exe> --ignored --exact tls::tls_probe`),
+//! opens a session with a given zenoh config file and sends a queue claim and a result
+//! exactly as a worker would, then prints one line saying what each got:
+//!
+//! `PROBE open=ok|refused claim=reply|noreply complete=reply:<reply>|noreply`
+//!
+//! `reply` means the coordinator answered (the ACL let the query through); `noreply` means
+//! no Ok reply came back (the router dropped the query). A certificate the ACL allows and
+//! one it does not can so be compared on the very same requests.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use protocol::msg::{ClaimReply, ClaimRequest, CompleteReply, CompleteRequest, TaskOutcome};
+use protocol::{JobId, KeySpace, TaskId, TaskStage, WorkerId, rpc};
+
+/// Environment variable carrying the probe's zenoh config file.
+pub const CONFIG_ENV: &str = "DNMH_PROBE_CONFIG";
+
+/// What one probe run saw.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Seen {
+    /// The session opened.
+    pub open: bool,
+    /// The claim got a reply.
+    pub claim: bool,
+    /// The result got a reply (which one).
+    pub complete: Option<String>,
+}
+
+/// Runs the probe inside namespace `ns` with config `config`, at most 60 s.
+pub fn run_in(ns: &str, config: &Path) -> Seen {
+    let exe = std::env::current_exe().expect("test executable");
+    let child = Command::new("ip")
+        .args(["netns", "exec", ns])
+        .arg(exe)
+        .args(["--ignored", "--exact", "tls::tls_probe", "--nocapture", "--test-threads", "1"])
+        .env(CONFIG_ENV, config)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn probe");
+    let o = dnaas_tests::wait_output(child, Duration::from_secs(60), "tls probe");
+    let line = o
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("PROBE "))
+        .unwrap_or_else(|| panic!("the probe printed no result: {}\n{}", o.stdout, o.stderr))
+        .to_string();
+    let field = |k: &str| {
+        line.split_whitespace().find_map(|w| w.strip_prefix(&format!("{k}="))).map(str::to_string)
+    };
+    Seen {
+        open: field("open").as_deref() == Some("ok"),
+        claim: field("claim").as_deref() == Some("reply"),
+        complete: field("complete").and_then(|c| c.strip_prefix("reply:").map(str::to_string)),
+    }
+}
+
+/// The probe itself (run by the `tls_probe` test entry when [`CONFIG_ENV`] is set).
+pub fn main(config: &Path) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let line = rt.block_on(async {
+        let c = match zenoh::Config::from_file(config) {
+            Ok(c) => c,
+            Err(e) => return format!("PROBE open=badconfig ({e})"),
+        };
+        let session = match zenoh::open(c).await {
+            Ok(s) => s,
+            Err(_) => return "PROBE open=refused claim=noreply complete=noreply".to_string(),
+        };
+        let keys = KeySpace::new("dnaas").expect("prefix");
+        let worker = WorkerId::new("probe").expect("id");
+        let claim = ClaimRequest { worker: worker.clone(), slots: 1, capacity: 1 };
+        let claim = rpc::call::<_, ClaimReply>(
+            &session,
+            &keys.queue_claim(),
+            &claim,
+            Duration::from_secs(8),
+        )
+        .await;
+        // A result for a task that does not exist: an allowed sender gets `Unknown`.
+        let task = TaskId {
+            job: JobId::new("j-probe").expect("job id"),
+            stage: TaskStage::Robust,
+            chunk: 0,
+        };
+        let done = CompleteRequest { worker, task, attempt: 1, outcome: TaskOutcome::Released };
+        let complete = rpc::call::<_, CompleteReply>(
+            &session,
+            &keys.queue_complete(),
+            &done,
+            Duration::from_secs(8),
+        )
+        .await;
+        let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
+        format!(
+            "PROBE open=ok claim={} complete={}",
+            if claim.is_ok() { "reply" } else { "noreply" },
+            match complete {
+                Ok(r) => format!("reply:{r:?}"),
+                Err(_) => "noreply".into(),
+            }
+        )
+    });
+    println!("{line}");
+}
