@@ -14,14 +14,14 @@ use crate::net::{Host, Net};
 
 /// zenoh port of the coordinator (or router) on its host; the namespaces are private, so
 /// a fixed port cannot clash.
-pub const PORT: u16 = 7447;
+pub(crate) const PORT: u16 = 7447;
 
 /// Log filter of every process: our info lines, zenoh's warnings.
 const RUST_LOG: &str = "info,zenoh=warn";
 
 /// One multi-host cluster. Dropping it kills its processes, then (through [`Net`]) every
 /// namespace, link and the bridge.
-pub struct Lab {
+pub(crate) struct Lab {
     /// Processes by name (`coordinator`, worker ids).
     procs: BTreeMap<String, Child>,
     /// Every process name ever started (their logs stay).
@@ -33,21 +33,21 @@ pub struct Lab {
     /// How the coordinator joins zenoh (default: it routes, listening on the endpoint).
     coordinator_net: Vec<String>,
     /// Extra arguments of every `dnaas` call (a `--zenoh-config` with a certificate).
-    pub client_extra: Vec<String>,
+    pub(crate) client_extra: Vec<String>,
     /// The host of the coordinator (the router).
-    pub server: Host,
+    pub(crate) server: Host,
     /// The host the `dnaas` client runs on.
-    pub client_host: Host,
+    pub(crate) client_host: Host,
     /// The network (dropped after the processes are killed).
-    pub net: Net,
+    pub(crate) net: Net,
     /// Logs, databases, outputs.
-    pub dir: tempfile::TempDir,
+    pub(crate) dir: tempfile::TempDir,
 }
 
 impl Lab {
     /// A network with the coordinator's host `h1` (10.77.0.1) and the client's host `h4`
     /// (10.77.0.4); workers' hosts are added with [`Net::add_host`].
-    pub fn new() -> Lab {
+    pub(crate) fn new() -> Lab {
         let mut net = Net::new();
         let server = net.add_host("h1", 1);
         let client_host = net.add_host("h4", 4);
@@ -66,21 +66,21 @@ impl Lab {
     }
 
     /// The endpoint every remote process connects to.
-    pub fn endpoint(&self) -> String {
+    pub(crate) fn endpoint(&self) -> String {
         format!("{}/{}:{PORT}", self.scheme, self.server.addr)
     }
 
     /// Switches to TLS endpoints with a separate router: the coordinator then connects to
     /// it with `coordinator_net` (a config file with its certificate), and every `dnaas`
     /// call adds `client_extra`.
-    pub fn use_tls(&mut self, coordinator_net: Vec<String>, client_extra: Vec<String>) {
+    pub(crate) fn use_tls(&mut self, coordinator_net: Vec<String>, client_extra: Vec<String>) {
         self.scheme = "tls";
         self.coordinator_net = coordinator_net;
         self.client_extra = client_extra;
     }
 
     /// A path in the lab's folder.
-    pub fn path(&self, name: &str) -> PathBuf {
+    pub(crate) fn path(&self, name: &str) -> PathBuf {
         self.dir.path().join(name)
     }
 
@@ -89,12 +89,24 @@ impl Lab {
     }
 
     /// Process `name`'s log so far.
-    pub fn log(&self, name: &str) -> String {
+    pub(crate) fn log(&self, name: &str) -> String {
         std::fs::read_to_string(self.log_path(name)).unwrap_or_default()
     }
 
     /// Starts `binary ARGS` inside `host`'s namespace as process `name` (log appended).
-    pub fn spawn(&mut self, host: &Host, name: &str, binary: &str, args: &[String]) {
+    pub(crate) fn spawn(&mut self, host: &Host, name: &str, binary: &str, args: &[String]) {
+        self.spawn_env(host, name, binary, args, &[]);
+    }
+
+    /// [`Lab::spawn`] with extra environment.
+    fn spawn_env(
+        &mut self,
+        host: &Host,
+        name: &str,
+        binary: &str,
+        args: &[String],
+        env: &[(&str, &str)],
+    ) {
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -105,6 +117,7 @@ impl Lab {
             .arg(bin(binary))
             .args(args)
             .env("RUST_LOG", RUST_LOG)
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log)
@@ -118,20 +131,20 @@ impl Lab {
     }
 
     /// Whether process `name` is still running.
-    pub fn running(&mut self, name: &str) -> bool {
+    pub(crate) fn running(&mut self, name: &str) -> bool {
         self.procs.get_mut(name).is_some_and(|c| matches!(c.try_wait(), Ok(None)))
     }
 
     /// Starts the coordinator on the server host, routing on [`Lab::endpoint`], with
     /// `args` (remembered for restarts) and no in-process workers.
-    pub fn start_coordinator(&mut self, args: &[&str]) {
+    pub(crate) fn start_coordinator(&mut self, args: &[&str]) {
         self.coordinator_args = args.iter().map(|s| s.to_string()).collect();
         self.restart_coordinator();
     }
 
     /// Starts the coordinator again with the same arguments and database; waits until a
     /// client on the client host gets an answer from it.
-    pub fn restart_coordinator(&mut self) {
+    pub(crate) fn restart_coordinator(&mut self) {
         let mut args = if self.coordinator_net.is_empty() {
             vec!["--listen".to_string(), self.endpoint()]
         } else {
@@ -155,7 +168,7 @@ impl Lab {
     }
 
     /// Kills process `name` with SIGKILL and reaps it.
-    pub fn kill(&mut self, name: &str) {
+    pub(crate) fn kill(&mut self, name: &str) {
         if let Some(mut c) = self.procs.remove(name) {
             signal(&c, "KILL");
             let _ = c.wait();
@@ -163,12 +176,30 @@ impl Lab {
     }
 
     /// Starts worker `id` on `host` (one thread, `slots` leases).
-    pub fn start_worker(&mut self, host: &Host, id: &str, slots: u32) {
+    pub(crate) fn start_worker(&mut self, host: &Host, id: &str, slots: u32) {
         self.start_worker_with(host, id, slots, &[]);
     }
 
     /// Starts worker `id` on `host` with extra arguments (a `--zenoh-config`).
-    pub fn start_worker_with(&mut self, host: &Host, id: &str, slots: u32, extra: &[String]) {
+    pub(crate) fn start_worker_with(
+        &mut self,
+        host: &Host,
+        id: &str,
+        slots: u32,
+        extra: &[String],
+    ) {
+        self.start_worker_env(host, id, slots, extra, &[]);
+    }
+
+    /// Starts worker `id` on `host` with extra arguments and environment (fault injection).
+    pub(crate) fn start_worker_env(
+        &mut self,
+        host: &Host,
+        id: &str,
+        slots: u32,
+        extra: &[String],
+        env: &[(&str, &str)],
+    ) {
         let mut args: Vec<String> = [
             "--connect",
             &self.endpoint(),
@@ -183,16 +214,16 @@ impl Lab {
         .map(|s| s.to_string())
         .collect();
         args.extend(extra.iter().cloned());
-        self.spawn(host, id, "dnaas-worker", &args);
+        self.spawn_env(host, id, "dnaas-worker", &args, env);
     }
 
     /// Starts `dnaas ARGS --connect <endpoint>` on the client host without waiting.
-    pub fn spawn_client(&self, args: &[&str]) -> Child {
+    pub(crate) fn spawn_client(&self, args: &[&str]) -> Child {
         self.spawn_client_as(&self.client_extra, args)
     }
 
     /// Like [`Lab::spawn_client`] with `extra` instead of the usual extra arguments.
-    pub fn spawn_client_as(&self, extra: &[String], args: &[&str]) -> Child {
+    pub(crate) fn spawn_client_as(&self, extra: &[String], args: &[&str]) -> Child {
         Command::new("ip")
             .args(["netns", "exec", &self.client_host.ns])
             .arg(bin("dnaas"))
@@ -208,12 +239,12 @@ impl Lab {
     }
 
     /// Runs `dnaas ARGS --connect <endpoint>` on the client host, at most `timeout`.
-    pub fn client(&self, args: &[&str], timeout: Duration) -> Output {
+    pub(crate) fn client(&self, args: &[&str], timeout: Duration) -> Output {
         wait_output(self.spawn_client(args), timeout, &format!("dnaas {}", args.join(" ")))
     }
 
     /// `dnaas workers` as a map from worker id to its entry, or `None` if it failed.
-    pub fn workers(&self) -> Option<BTreeMap<String, serde_json::Value>> {
+    pub(crate) fn workers(&self) -> Option<BTreeMap<String, serde_json::Value>> {
         let o = self.client(&["workers"], Duration::from_secs(30));
         if o.code() != 0 {
             return None;
@@ -228,12 +259,12 @@ impl Lab {
     }
 
     /// One field of worker `id` in `dnaas workers` (None if absent or the call failed).
-    pub fn worker_field(&self, id: &str, field: &str) -> Option<serde_json::Value> {
+    pub(crate) fn worker_field(&self, id: &str, field: &str) -> Option<serde_json::Value> {
         self.workers()?.get(id).map(|w| w[field].clone())
     }
 
     /// `dnaas status JOB`, or `None` if it failed.
-    pub fn status(&self, job: &str) -> Option<serde_json::Value> {
+    pub(crate) fn status(&self, job: &str) -> Option<serde_json::Value> {
         let o = self.client(&["status", job], Duration::from_secs(30));
         if o.code() != 0 {
             return None;
@@ -242,7 +273,7 @@ impl Lab {
     }
 
     /// Submits a job (without waiting) and returns its id.
-    pub fn submit(&self, args: &[&str]) -> String {
+    pub(crate) fn submit(&self, args: &[&str]) -> String {
         let mut all = vec!["submit"];
         all.extend_from_slice(args);
         let o = self.client(&all, Duration::from_secs(60));
@@ -252,7 +283,7 @@ impl Lab {
 
     /// Polls `f` until it returns `Some`, at most `timeout`; past that panics with `what`
     /// and every process's log.
-    pub fn wait<T>(
+    pub(crate) fn wait<T>(
         &self,
         timeout: Duration,
         what: &str,
@@ -271,7 +302,7 @@ impl Lab {
     }
 
     /// Waits until job `job` is done (panics if it fails or is cancelled).
-    pub fn wait_done(&self, job: &str, timeout: Duration) {
+    pub(crate) fn wait_done(&self, job: &str, timeout: Duration) {
         self.wait(timeout, &format!("job {job} is done"), |lab| {
             let s = lab.status(job)?;
             match s["state"].as_str() {
@@ -285,18 +316,15 @@ impl Lab {
     }
 
     /// Tasks of `job` done so far (all stages), and whether it is done.
-    pub fn progress(&self, job: &str) -> Option<(u64, bool)> {
+    pub(crate) fn progress(&self, job: &str) -> Option<(u64, bool)> {
         let s = self.status(job)?;
-        let done = s["progress"]
-            .as_array()?
-            .iter()
-            .map(|p| p["done"].as_u64().unwrap_or(0))
-            .sum::<u64>();
+        let done =
+            s["progress"].as_array()?.iter().map(|p| p["done"].as_u64().unwrap_or(0)).sum::<u64>();
         Some((done, s["state"].as_str() == Some("done")))
     }
 
     /// Fetches job `job`'s grasp set into `file` and reads it back (without timings).
-    pub fn grasps(&self, job: &str, file: &str) -> serde_json::Value {
+    pub(crate) fn grasps(&self, job: &str, file: &str) -> serde_json::Value {
         let out = self.path(file);
         let o = self.client(
             &["grasps", "--job", job, "--out", &out.display().to_string()],
@@ -307,7 +335,7 @@ impl Lab {
     }
 
     /// The last lines of every log, for failure messages.
-    pub fn all_logs(&self) -> String {
+    pub(crate) fn all_logs(&self) -> String {
         let mut s = String::new();
         for name in &self.names {
             let log = self.log(name);

@@ -1,19 +1,22 @@
 //! Multi-host tests on one machine: every "host" is a Linux network namespace with its own
 //! address on a private bridge (see `net`), and the coordinator, workers and client are
-//! real processes started inside them with `ip netns exec`. The coordinator (which routes
-//! zenoh itself) is on h1 (10.77.0.1), workers on h2, h3 (and h5 for the late joiner), the
-//! client on h4.
+//! real processes started inside them with `ip netns exec`. The coordinator is on h1
+//! (10.77.0.1; it routes zenoh itself, or sits behind `dnaas-router` on the same host in
+//! case c), workers on h2 and h3 (and h5, the late joiner), the client on h4.
 //!
 //! Cases: (a) a job across hosts equals `plan --local`; (b) a worker host's link is cut mid
 //! job: the job finishes on the other host, the cut worker's late results are refused as
-//! stale when the link comes back, and it rejoins and takes work again; (d) a worker on a
-//! new host takes part of a running job; (e) the coordinator is killed and restarted while
-//! the remote workers keep running: they reconnect and the job finishes.
+//! stale when the link comes back, and it rejoins and takes work again; (c) TLS only, mutual
+//! TLS and deploy/'s ACL: no certificate or another CA's gets no session, a client
+//! certificate cannot claim or post results, a worker certificate cannot submit or cancel
+//! (in `tls`); (d) a worker on a new host takes part of a running job; (e) the coordinator
+//! is killed and restarted while the remote workers keep running: they reconnect and the
+//! job finishes.
 //!
 //! Needs root (namespaces). Without root it skips with a message, except under CI
 //! (`CI=true`), where it fails. The cases run one at a time (they share the machine's two
-//! cores), each prints its timing (`--nocapture` shows it), and each removes its namespaces,
-//! links and bridge when it ends, fails or is interrupted.
+//! cores), each prints its timing, and each removes its namespaces, links and bridge when
+//! it ends, fails or is interrupted.
 
 mod lab;
 mod net;
@@ -34,8 +37,11 @@ const PARAMS: &[&str] = &["--seed", "11", "--grasps", "1000", "--samples", "1000
 
 /// Bound of a whole job.
 const JOB: Duration = Duration::from_secs(240);
-/// Bound of a membership change (join, leave, reconnect).
+/// Bound of a membership change (join, leave).
 const MEMBERSHIP: Duration = Duration::from_secs(60);
+/// Bound of a reconnection after a cut link comes back: a TCP connect zenoh started while
+/// the link was down may only be retried by the kernel's SYN backoff (1, 2, 4, ... 32 s).
+const RECONNECT: Duration = Duration::from_secs(150);
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
@@ -53,6 +59,7 @@ fn under_ci() -> bool {
 /// takes the one-case-at-a-time lock, installs the signal cleanup and removes leftovers of
 /// crashed runs.
 fn setup(case: &str) -> Option<MutexGuard<'static, ()>> {
+    let guard = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let why = if effective_uid() != Some(0) {
         Some("not running as root".to_string())
     } else {
@@ -70,7 +77,6 @@ fn setup(case: &str) -> Option<MutexGuard<'static, ()>> {
         eprintln!("SKIPPED multihost case {case}: {why} (network namespaces need root)");
         return None;
     }
-    let guard = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     net::install_signal_cleanup();
     net::preclean();
     Some(guard)
@@ -85,8 +91,12 @@ fn reference() -> &'static serde_json::Value {
     })
 }
 
+/// Prints a case's timing straight to stderr (not through the test harness's capture, so
+/// it shows in CI logs of passing runs too).
 fn report(case: &str, started: Instant, note: &str) {
-    eprintln!("multihost case {case}: {:.1} s{note}", started.elapsed().as_secs_f64());
+    use std::io::Write;
+    let line = format!("multihost case {case}: {:.1} s{note}\n", started.elapsed().as_secs_f64());
+    let _ = std::io::stderr().write_all(line.as_bytes());
 }
 
 fn job_args<'a>(extra: &[&'a str]) -> Vec<&'a str> {
@@ -140,11 +150,18 @@ fn a_job_across_hosts_equals_plan_local() {
     args.extend(job_args(&["--wait", "--out", &out_s]));
     let o = lab.client(&args, JOB);
     assert_eq!(o.code(), 0, "submit --wait failed: {}\n{}", o.stderr, lab.all_logs());
-    assert!(dnaas_tests::read_set(&out) == *want, "the cross-host grasp set differs from plan --local");
+    assert!(
+        dnaas_tests::read_set(&out) == *want,
+        "the cross-host grasp set differs from plan --local"
+    );
     let w = lab.workers().expect("dnaas workers");
     let (c2, c3) = (completed(&w, "w-h2"), completed(&w, "w-h3"));
     assert!(c2 > 0 && c3 > 0, "both remote hosts should have worked: w-h2 {c2}, w-h3 {c3}");
-    report("a (job across hosts = plan --local)", started, &format!("; tasks: w-h2 {c2}, w-h3 {c3}"));
+    report(
+        "a (job across hosts = plan --local)",
+        started,
+        &format!("; tasks: w-h2 {c2}, w-h3 {c3}"),
+    );
 }
 
 #[test]
@@ -160,14 +177,20 @@ fn a_cut_worker_link_mid_job_finishes_elsewhere_and_the_late_results_are_stale()
     // vanishes loses its leases after the grace period whatever their length.)
     lab.start_coordinator(&["--lease-ms", "30000"]);
     lab.start_worker(&h2, "w-h2", 2);
-    lab.start_worker(&h3, "w-h3", 2);
+    // w-h3 holds each task 2 s longer (the worker's test-only delay), so when the
+    // coordinator lists it busy it is almost surely computing a lease it received, not
+    // waiting for a claim reply the cut would swallow.
+    lab.start_worker_env(&h3, "w-h3", 2, &[], &[("DNAAS_TEST_TASK_DELAY_MS", "2000")]);
     wait_alive(&lab, &["w-h2", "w-h3"]);
     let job = lab.submit(&job_args(&[]));
-    // Cut h3 while its worker holds a lease of the running job.
-    lab.wait(JOB, "w-h3 holds a lease", |l| {
+    // Cut h3 while its worker computes a lease of the running job (it has delivered one
+    // result already, so it holds the mesh and is in its steady claim-compute cycle).
+    lab.wait(JOB, "w-h3 has completed a task and holds a lease", |l| {
         let (_, finished) = l.progress(&job)?;
         assert!(!finished, "the job finished before w-h3 took a lease: make it longer");
-        (l.worker_field("w-h3", "busy")?.as_u64()? > 0).then_some(())
+        let w = l.workers()?;
+        let w3 = w.get("w-h3")?;
+        (w3["completed"].as_u64()? > 0 && w3["busy"].as_u64()? > 0).then_some(())
     });
     let cut_at = Instant::now();
     lab.net.cut(&h3);
@@ -187,7 +210,7 @@ fn a_cut_worker_link_mid_job_finishes_elsewhere_and_the_late_results_are_stale()
     lab.net.restore(&h3);
     // Its late results are refused by attempt number: the coordinator answers `Stale` to
     // the result, or tells the renewal the lease is gone (the worker then drops it).
-    let how = lab.wait(MEMBERSHIP, "w-h3's late result is refused as stale", |l| {
+    let how = lab.wait(RECONNECT, "w-h3's late result is refused as stale", |l| {
         let log = l.log("w-h3");
         if count_lines(&log, &["result not used", "reply=Stale"]) > 0 {
             Some("result answered Stale")
@@ -199,7 +222,7 @@ fn a_cut_worker_link_mid_job_finishes_elsewhere_and_the_late_results_are_stale()
     });
     let stale_after = restored_at.elapsed();
     // It rejoins: its liveliness token is back and it is listed alive again.
-    lab.wait(MEMBERSHIP, "w-h3 joins a second time", |l| {
+    lab.wait(RECONNECT, "w-h3 joins a second time", |l| {
         (count_lines(&l.log("coordinator"), &["worker joined", "worker=w-h3"]) >= 2).then_some(())
     });
     wait_alive(&lab, &["w-h3"]);
@@ -207,11 +230,15 @@ fn a_cut_worker_link_mid_job_finishes_elsewhere_and_the_late_results_are_stale()
     // And takes work again: with h2's worker gone, a new job can only finish on h3.
     let before = completed(&lab.workers().expect("dnaas workers"), "w-h3");
     lab.kill("w-h2");
-    let o = lab.client(
-        &["submit", "example:tetrahedron", "--seed", "3", "--grasps", "5", "--wait"],
-        JOB,
+    let o = lab
+        .client(&["submit", "example:tetrahedron", "--seed", "3", "--grasps", "5", "--wait"], JOB);
+    assert_eq!(
+        o.code(),
+        0,
+        "the rejoined worker did not finish a job: {}\n{}",
+        o.stderr,
+        lab.all_logs()
     );
-    assert_eq!(o.code(), 0, "the rejoined worker did not finish a job: {}\n{}", o.stderr, lab.all_logs());
     let after = completed(&lab.workers().expect("dnaas workers"), "w-h3");
     assert!(after > before, "w-h3 completed nothing after rejoining ({before} -> {after})");
     report(

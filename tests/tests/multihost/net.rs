@@ -23,7 +23,7 @@ static LIVE: Mutex<Vec<String>> = Mutex::new(Vec::new());
 static SEQ: AtomicU32 = AtomicU32::new(0);
 
 /// Runs `ip ARGS`; returns stderr on failure.
-pub fn ip(args: &[&str]) -> Result<(), String> {
+pub(crate) fn ip(args: &[&str]) -> Result<(), String> {
     let out = Command::new("ip")
         .args(args)
         .stdin(Stdio::null())
@@ -74,7 +74,7 @@ fn is_live_test(pid: u32) -> bool {
 
 /// Deletes the namespaces (and so the links and bridges) of earlier runs that crashed or
 /// were killed: those whose creator pid is not a running multihost test.
-pub fn preclean() {
+pub(crate) fn preclean() {
     let listing = ip_stdout(&["netns", "list"]);
     for line in listing.lines() {
         let Some(name) = line.split_whitespace().next() else { continue };
@@ -89,7 +89,7 @@ pub fn preclean() {
 
 /// On SIGINT or SIGTERM: deletes every namespace still registered (killing the processes
 /// in them), then exits with 130. Installed once per process.
-pub fn install_signal_cleanup() {
+pub(crate) fn install_signal_cleanup() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         std::thread::Builder::new()
@@ -128,20 +128,18 @@ pub fn install_signal_cleanup() {
 
 /// One host: a namespace with `eth0` at `addr`, plugged into the switch at `port`.
 #[derive(Debug, Clone)]
-pub struct Host {
-    /// Short name (`h1`...).
-    pub name: String,
+pub(crate) struct Host {
     /// Namespace name.
-    pub ns: String,
+    pub(crate) ns: String,
     /// Address on the test subnet.
-    pub addr: Ipv4Addr,
+    pub(crate) addr: Ipv4Addr,
     /// The switch-side end of its veth pair.
     port: String,
 }
 
 /// The switch namespace and the hosts plugged into it.
 #[derive(Debug)]
-pub struct Net {
+pub(crate) struct Net {
     base: String,
     switch: String,
     hosts: Vec<Host>,
@@ -149,7 +147,7 @@ pub struct Net {
 
 impl Net {
     /// A new network with an empty bridge.
-    pub fn new() -> Net {
+    pub(crate) fn new() -> Net {
         let base =
             format!("{PREFIX}{}-{}", std::process::id(), SEQ.fetch_add(1, Ordering::Relaxed));
         let switch = format!("{base}-sw");
@@ -162,7 +160,7 @@ impl Net {
     }
 
     /// Adds host `name` with address 10.77.0.`octet`, plugged in and up.
-    pub fn add_host(&mut self, name: &str, octet: u8) -> Host {
+    pub(crate) fn add_host(&mut self, name: &str, octet: u8) -> Host {
         let ns = format!("{}-{name}", self.base);
         ip_ok(&["netns", "add", &ns]);
         live().push(ns.clone());
@@ -170,31 +168,28 @@ impl Net {
         let addr = Ipv4Addr::new(SUBNET[0], SUBNET[1], SUBNET[2], octet);
         let cidr = format!("{addr}/24");
         let sw = self.switch.as_str();
-        ip_ok(&["-n", sw, "link", "add", &port, "type", "veth", "peer", "name", "eth0", "netns", &ns]);
+        ip_ok(&[
+            "-n", sw, "link", "add", &port, "type", "veth", "peer", "name", "eth0", "netns", &ns,
+        ]);
         ip_ok(&["-n", sw, "link", "set", &port, "master", "br0"]);
         ip_ok(&["-n", sw, "link", "set", &port, "up"]);
         ip_ok(&["-n", &ns, "addr", "add", &cidr, "dev", "eth0"]);
         ip_ok(&["-n", &ns, "link", "set", "eth0", "up"]);
         ip_ok(&["-n", &ns, "link", "set", "lo", "up"]);
-        let h = Host { name: name.into(), ns, addr, port };
+        let h = Host { ns, addr, port };
         self.hosts.push(h.clone());
         h
     }
 
     /// Unplugs `host` from the switch (its switch port goes down: silence both ways, like
     /// a pulled cable; no FIN or RST reaches either side).
-    pub fn cut(&self, host: &Host) {
+    pub(crate) fn cut(&self, host: &Host) {
         ip_ok(&["-n", &self.switch, "link", "set", &host.port, "down"]);
     }
 
     /// Plugs `host` back in.
-    pub fn restore(&self, host: &Host) {
+    pub(crate) fn restore(&self, host: &Host) {
         ip_ok(&["-n", &self.switch, "link", "set", &host.port, "up"]);
-    }
-
-    /// The namespaces of this network (switch first).
-    pub fn namespaces(&self) -> Vec<String> {
-        std::iter::once(self.switch.clone()).chain(self.hosts.iter().map(|h| h.ns.clone())).collect()
     }
 }
 
@@ -205,9 +200,4 @@ impl Drop for Net {
         }
         destroy(&self.switch);
     }
-}
-
-/// Whether namespace `ns` exists.
-pub fn exists(ns: &str) -> bool {
-    ip_stdout(&["netns", "list"]).lines().any(|l| l.split_whitespace().next() == Some(ns))
 }

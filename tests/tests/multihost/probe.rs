@@ -17,27 +17,31 @@ use protocol::msg::{ClaimReply, ClaimRequest, CompleteReply, CompleteRequest, Ta
 use protocol::{JobId, KeySpace, TaskId, TaskStage, WorkerId, rpc};
 
 /// Environment variable carrying the probe's zenoh config file.
-pub const CONFIG_ENV: &str = "DNMH_PROBE_CONFIG";
+pub(crate) const CONFIG_ENV: &str = "DNMH_PROBE_CONFIG";
+/// Environment variable carrying the endpoint to dial (replaces the file's).
+pub(crate) const CONNECT_ENV: &str = "DNMH_PROBE_CONNECT";
 
 /// What one probe run saw.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Seen {
+pub(crate) struct Seen {
     /// The session opened.
-    pub open: bool,
+    pub(crate) open: bool,
     /// The claim got a reply.
-    pub claim: bool,
+    pub(crate) claim: bool,
     /// The result got a reply (which one).
-    pub complete: Option<String>,
+    pub(crate) complete: Option<String>,
 }
 
-/// Runs the probe inside namespace `ns` with config `config`, at most 60 s.
-pub fn run_in(ns: &str, config: &Path) -> Seen {
+/// Runs the probe inside namespace `ns` with config `config`, dialling `endpoint`, at
+/// most 60 s.
+pub(crate) fn run_in(ns: &str, config: &Path, endpoint: &str) -> Seen {
     let exe = std::env::current_exe().expect("test executable");
     let child = Command::new("ip")
         .args(["netns", "exec", ns])
         .arg(exe)
         .args(["--ignored", "--exact", "tls::tls_probe", "--nocapture", "--test-threads", "1"])
         .env(CONFIG_ENV, config)
+        .env(CONNECT_ENV, endpoint)
         .env("RUST_LOG", "warn")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -62,17 +66,20 @@ pub fn run_in(ns: &str, config: &Path) -> Seen {
 }
 
 /// The probe itself (run by the `tls_probe` test entry when [`CONFIG_ENV`] is set).
-pub fn main(config: &Path) {
+pub(crate) fn main(config: &Path, endpoint: &str) {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .expect("runtime");
     let line = rt.block_on(async {
-        let c = match zenoh::Config::from_file(config) {
+        let mut c = match zenoh::Config::from_file(config) {
             Ok(c) => c,
             Err(e) => return format!("PROBE open=badconfig ({e})"),
         };
+        if let Err(e) = c.insert_json5("connect/endpoints", &format!("[{endpoint:?}]")) {
+            return format!("PROBE open=badconfig ({e})");
+        }
         let session = match zenoh::open(c).await {
             Ok(s) => s,
             Err(_) => return "PROBE open=refused claim=noreply complete=noreply".to_string(),

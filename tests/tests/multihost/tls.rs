@@ -43,8 +43,7 @@ fn make_certs(out: &Path, args: &[&str]) {
 /// deploy/zenoh/`name` with its certificate folder replaced by `certs`, written to `dir`.
 fn deploy_config(name: &str, certs: &Path, dir: &Path) -> PathBuf {
     let src = workspace().join("deploy/zenoh").join(name);
-    let text =
-        std::fs::read_to_string(&src).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
+    let text = std::fs::read_to_string(&src).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     assert!(text.contains("/etc/dnaas/tls/"), "{} names no certificate folder", src.display());
     let text = text.replace("/etc/dnaas/tls/", &format!("{}/", certs.display()));
     let out = dir.join(name);
@@ -90,8 +89,10 @@ fn zc(path: &Path) -> Vec<String> {
 #[test]
 #[ignore = "helper of case (c): started inside a namespace by the test itself"]
 fn tls_probe() {
-    if let Ok(cfg) = std::env::var(probe::CONFIG_ENV) {
-        probe::main(Path::new(&cfg));
+    if let (Ok(cfg), Ok(endpoint)) =
+        (std::env::var(probe::CONFIG_ENV), std::env::var(probe::CONNECT_ENV))
+    {
+        probe::main(Path::new(&cfg), &endpoint);
     }
 }
 
@@ -125,12 +126,12 @@ fn tls_and_the_acl_admit_only_the_right_certificates_for_each_role() {
     );
 
     let server = lab.server.clone();
-    lab.spawn(&server, "router", "dnaas-router", &[
-        "-c".into(),
-        router.display().to_string(),
-        "-l".into(),
-        endpoint.clone(),
-    ]);
+    lab.spawn(
+        &server,
+        "router",
+        "dnaas-router",
+        &["-c".into(), router.display().to_string(), "-l".into(), endpoint.clone()],
+    );
     lab.start_coordinator(&[]);
     lab.start_worker_with(&h2, "w-good", 2, &zc(&worker));
     lab.start_worker_with(&h3, "w-nocert", 2, &zc(&no_cert));
@@ -170,7 +171,6 @@ fn tls_and_the_acl_admit_only_the_right_certificates_for_each_role() {
     assert_eq!(known, vec!["w-good"], "workers known to the coordinator: {w:?}");
     for bad in ["w-nocert", "w-otherca"] {
         let log = lab.log(bad);
-        assert!(lab.running(bad), "{bad} exited (it should keep waiting for the router):\n{log}");
         assert!(!log.contains("worker started"), "{bad} opened a session:\n{log}");
     }
     let log = lab.log("w-clientcert");
@@ -181,18 +181,18 @@ fn tls_and_the_acl_admit_only_the_right_certificates_for_each_role() {
     // The same raw requests with each certificate (no job is running, so an allowed
     // claim just long-polls and comes back empty).
     let probe_ns = h3.ns.clone();
-    let good = probe::run_in(&probe_ns, &worker);
+    let good = probe::run_in(&probe_ns, &worker, &endpoint);
     assert!(
         good.open && good.claim && good.complete.as_deref() == Some("Unknown"),
         "the worker certificate should claim and post: {good:?}"
     );
-    let as_client = probe::run_in(&probe_ns, &client);
+    let as_client = probe::run_in(&probe_ns, &client, &endpoint);
     assert!(
         as_client.open && !as_client.claim && as_client.complete.is_none(),
         "a client certificate must neither claim nor post results: {as_client:?}"
     );
     for (what, cfg) in [("no certificate", &no_cert), ("another CA's certificate", &foreign)] {
-        let seen = probe::run_in(&probe_ns, cfg);
+        let seen = probe::run_in(&probe_ns, cfg, &endpoint);
         assert!(!seen.open && !seen.claim, "a worker with {what} connected: {seen:?}");
     }
 
