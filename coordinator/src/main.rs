@@ -26,6 +26,16 @@ struct Args {
     /// Database directory (created if absent).
     #[arg(long, value_name = "DIR", default_value = "dnaas-db")]
     db: PathBuf,
+    /// sled's page cache in bytes (memory for cached database pages; 1 MiB to 64 GiB).
+    #[arg(long, value_name = "BYTES", default_value_t = 64 << 20, value_parser = u64_in(1 << 20, 64 << 30))]
+    cache_capacity_bytes: u64,
+    /// Seconds a finished job stays in memory (afterwards its status is read from the
+    /// database; up to 30 days).
+    #[arg(long, value_name = "S", default_value_t = 600, value_parser = u64_in(0, 30 * 86_400))]
+    retention: u64,
+    /// Finished jobs kept in memory at most (the oldest leave first; 0 to 1,000,000).
+    #[arg(long, value_name = "N", default_value_t = 1000, value_parser = usize_in(0, 1_000_000))]
+    retention_jobs: usize,
     /// In-process workers (0 to 64).
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = u32_in(0, 64))]
     workers: u32,
@@ -141,11 +151,14 @@ async fn run(args: Args) -> anyhow::Result<()> {
         max_attempts: args.max_attempts,
         max_active_jobs: args.queue_capacity,
         worker_grace_ms: args.worker_grace_ms,
+        finished_retention_ms: args.retention.saturating_mul(1000),
+        max_finished_jobs: args.retention_jobs,
         ..EngineConfig::default()
     };
     let cfg = CoordinatorConfig {
         keys,
         db: args.db.clone(),
+        cache_capacity_bytes: args.cache_capacity_bytes,
         engine,
         claim_wait_ms: args.claim_wait_ms,
         workers: args.workers,
