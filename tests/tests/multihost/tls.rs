@@ -132,6 +132,10 @@ fn tls_and_the_acl_admit_only_the_right_certificates_for_each_role() {
         "dnaas-router",
         &["-c".into(), router.display().to_string(), "-l".into(), endpoint.clone()],
     );
+    // The coordinator (client mode) fails at once if its router is not listening yet.
+    lab.wait(MEMBERSHIP, "the router listens", |l| {
+        l.log("router").contains("routing on").then_some(())
+    });
     lab.start_coordinator(&[]);
     lab.start_worker_with(&h2, "w-good", 2, &zc(&worker));
     lab.start_worker_with(&h3, "w-nocert", 2, &zc(&no_cert));
