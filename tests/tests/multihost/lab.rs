@@ -258,11 +258,6 @@ impl Lab {
         )
     }
 
-    /// One field of worker `id` in `dnaas workers` (None if absent or the call failed).
-    pub(crate) fn worker_field(&self, id: &str, field: &str) -> Option<serde_json::Value> {
-        self.workers()?.get(id).map(|w| w[field].clone())
-    }
-
     /// `dnaas status JOB`, or `None` if it failed.
     pub(crate) fn status(&self, job: &str) -> Option<serde_json::Value> {
         let o = self.client(&["status", job], Duration::from_secs(30));
