@@ -93,6 +93,24 @@ pub fn signal(child: &Child, signal: &str) {
     assert!(ok, "kill -{signal} {} failed", child.id());
 }
 
+/// Sends `signal` to a process id; `false` when it failed (e.g. the process is gone).
+pub fn try_signal(pid: u32, signal: &str) -> bool {
+    Command::new("kill")
+        .arg(format!("-{signal}"))
+        .arg(pid.to_string())
+        .stderr(Stdio::null())
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false)
+}
+
+/// How a worker was started, for restarts.
+#[derive(Debug, Clone)]
+struct WorkerSpec {
+    env: Vec<(String, String)>,
+    args: Vec<String>,
+}
+
 /// A cluster on one loopback port.
 pub struct Cluster {
     /// Temporary folder (database, outputs, logs).
@@ -104,6 +122,8 @@ pub struct Cluster {
     /// Worker processes.
     pub workers: Vec<Child>,
     coordinator_args: Vec<String>,
+    worker_specs: Vec<WorkerSpec>,
+    db: PathBuf,
 }
 
 impl Default for Cluster {
@@ -115,13 +135,27 @@ impl Default for Cluster {
 impl Cluster {
     /// An empty cluster (nothing started).
     pub fn new() -> Cluster {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let db = dir.path().join("db");
         Cluster {
-            dir: tempfile::tempdir().expect("tempdir"),
+            dir,
             port: free_port(),
             coordinator: None,
             workers: Vec::new(),
             coordinator_args: Vec::new(),
+            worker_specs: Vec::new(),
+            db,
         }
+    }
+
+    /// Uses `dir` as the coordinator's `--db` (default: `db` in the cluster's folder).
+    pub fn set_db(&mut self, dir: PathBuf) {
+        self.db = dir;
+    }
+
+    /// The coordinator's `--db`.
+    pub fn db(&self) -> &Path {
+        &self.db
     }
 
     /// The endpoint everything connects to.
@@ -142,6 +176,12 @@ impl Cluster {
 
     /// Starts the coordinator again with the same arguments, database and port.
     pub fn restart_coordinator(&mut self) {
+        self.spawn_coordinator();
+        self.wait_ready();
+    }
+
+    /// Starts the coordinator with the remembered arguments without waiting for it.
+    pub fn spawn_coordinator(&mut self) {
         let log = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -152,7 +192,7 @@ impl Cluster {
             .arg(self.endpoint())
             .arg("--no-http")
             .arg("--db")
-            .arg(self.path("db"))
+            .arg(&self.db)
             .args(&self.coordinator_args)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
@@ -161,7 +201,6 @@ impl Cluster {
             .spawn()
             .expect("spawn coordinator");
         self.coordinator = Some(child);
-        self.wait_ready();
     }
 
     /// Waits until the coordinator answers `dnaas list`.
@@ -184,7 +223,8 @@ impl Cluster {
     /// Kills the coordinator with SIGKILL and reaps it.
     pub fn kill_coordinator(&mut self) {
         if let Some(mut c) = self.coordinator.take() {
-            signal(&c, "KILL");
+            // SIGKILL; a process that already exited is only reaped.
+            let _ = c.kill();
             let _ = c.wait();
         }
     }
@@ -192,7 +232,29 @@ impl Cluster {
     /// Starts a worker with extra environment (fault injection); returns its index.
     pub fn start_worker(&mut self, env: &[(&str, &str)], args: &[&str]) -> usize {
         let i = self.workers.len();
-        let log = std::fs::File::create(self.path(&format!("worker-{i}.log"))).expect("log");
+        let spec = WorkerSpec {
+            env: env.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+            args: args.iter().map(|s| s.to_string()).collect(),
+        };
+        let child = self.spawn_worker(i, &spec);
+        self.workers.push(child);
+        self.worker_specs.push(spec);
+        i
+    }
+
+    /// Starts worker `i` again (same id, arguments and environment; its log is appended
+    /// to). The previous process must have exited (kill and reap it first).
+    pub fn restart_worker(&mut self, i: usize) {
+        let spec = self.worker_specs[i].clone();
+        self.workers[i] = self.spawn_worker(i, &spec);
+    }
+
+    fn spawn_worker(&self, i: usize, spec: &WorkerSpec) -> Child {
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(self.path(&format!("worker-{i}.log")))
+            .expect("log");
         let mut cmd = Command::new(bin("dnaas-worker"));
         cmd.arg("--connect")
             .arg(self.endpoint())
@@ -200,19 +262,12 @@ impl Cluster {
             .arg(format!("w{i}"))
             .arg("--threads")
             .arg("1")
-            .args(args);
+            .args(&spec.args);
         cmd.env("RUST_LOG", "info,zenoh=warn");
-        for (k, v) in env {
+        for (k, v) in &spec.env {
             cmd.env(k, v);
         }
-        let child = cmd
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .expect("spawn worker");
-        self.workers.push(child);
-        i
+        cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(log).spawn().expect("spawn worker")
     }
 
     /// Worker `i`'s log so far.

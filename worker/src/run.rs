@@ -283,6 +283,7 @@ async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
 }
 
 async fn handle_lease(shared: &Arc<Shared>, lease: Lease) {
+    tracing::debug!(lease_ms = lease.lease_ms, "leased");
     let started = Instant::now();
     let outcome = compute_task(shared, &lease).await;
     tracing::debug!(ms = started.elapsed().as_millis() as u64, "computed");
@@ -316,10 +317,12 @@ async fn deliver(shared: &Arc<Shared>, req: &CompleteRequest) {
         )
         .await
         {
+            Ok(CompleteReply::Accepted) => {
+                tracing::debug!(task = %req.task, attempt = req.attempt, "result acknowledged");
+                return;
+            }
             Ok(r) => {
-                if r != CompleteReply::Accepted {
-                    tracing::info!(task = %req.task, reply = ?r, "result not used");
-                }
+                tracing::info!(task = %req.task, attempt = req.attempt, reply = ?r, "result not used");
                 return;
             }
             Err(e) => {
