@@ -89,6 +89,10 @@ struct Args {
     /// Longest wait for the cluster to drain after the faults, s.
     #[arg(long, default_value_t = 600)]
     drain_secs: u64,
+    /// Vacuity check of the checker: delete the database after every SIGKILL of the
+    /// coordinator. The checker must then report losses (and the soak exit 1).
+    #[arg(long)]
+    sabotage_wipe_db: bool,
     /// Print the result as one JSON object on stdout (the table goes to stderr).
     #[arg(long)]
     json: bool,
@@ -289,6 +293,7 @@ async fn run(args: &Args) -> Result<bool> {
         mean_gap_ms: args.mean_gap_ms.max(50),
         max_stop_ms: args.max_stop_ms.max(200),
         disk_fills: args.disk_faults,
+        sabotage_db: args.sabotage_wipe_db.then(|| lock(&rig.cluster).db().to_path_buf()),
     };
     let faults_started = Instant::now();
     let report = {

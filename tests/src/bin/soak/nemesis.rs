@@ -59,6 +59,9 @@ pub(crate) struct Plan {
     /// Longest SIGSTOP.
     pub(crate) max_stop_ms: u64,
     pub(crate) disk_fills: u32,
+    /// Vacuity check: delete this database while the coordinator is down after each
+    /// SIGKILL (a deliberate loss the checker must report).
+    pub(crate) sabotage_db: Option<std::path::PathBuf>,
 }
 
 /// Runs the nemesis to the end of `plan` (or until `ctl.stop`). `ready` answers whether
@@ -98,6 +101,9 @@ pub(crate) fn run(
                 lock(cluster).kill_coordinator();
                 let down = rng.range(0, 800);
                 std::thread::sleep(Duration::from_millis(down));
+                if let Some(db) = &plan.sabotage_db {
+                    let _ = std::fs::remove_dir_all(db);
+                }
                 rep.log.push(format!("t={} kill coordinator (down {down} ms)", at(t0)));
                 restart_coordinator(cluster, &mut rep, ready);
                 rep.coordinator_kills += 1;
