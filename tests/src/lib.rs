@@ -121,9 +121,12 @@ pub struct Cluster {
     pub coordinator: Option<Child>,
     /// Worker processes.
     pub workers: Vec<Child>,
+    /// The coordinator's `--db` (default: `db` in the temporary folder).
+    pub db: PathBuf,
+    /// Serve HTTP on this loopback port (default: no HTTP).
+    pub http_port: Option<u16>,
     coordinator_args: Vec<String>,
     worker_specs: Vec<WorkerSpec>,
-    db: PathBuf,
 }
 
 impl Default for Cluster {
@@ -142,20 +145,11 @@ impl Cluster {
             port: free_port(),
             coordinator: None,
             workers: Vec::new(),
+            db,
+            http_port: None,
             coordinator_args: Vec::new(),
             worker_specs: Vec::new(),
-            db,
         }
-    }
-
-    /// Uses `dir` as the coordinator's `--db` (default: `db` in the cluster's folder).
-    pub fn set_db(&mut self, dir: PathBuf) {
-        self.db = dir;
-    }
-
-    /// The coordinator's `--db`.
-    pub fn db(&self) -> &Path {
-        &self.db
     }
 
     /// The endpoint everything connects to.
@@ -187,10 +181,13 @@ impl Cluster {
             .append(true)
             .open(self.path("coordinator.log"))
             .expect("log");
-        let child = Command::new(bin("dnaas-coordinator"))
-            .arg("--listen")
-            .arg(self.endpoint())
-            .arg("--no-http")
+        let mut cmd = Command::new(bin("dnaas-coordinator"));
+        cmd.arg("--listen").arg(self.endpoint());
+        match self.http_port {
+            Some(p) => cmd.arg("--http").arg(format!("127.0.0.1:{p}")),
+            None => cmd.arg("--no-http"),
+        };
+        let child = cmd
             .arg("--db")
             .arg(&self.db)
             .args(&self.coordinator_args)

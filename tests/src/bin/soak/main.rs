@@ -196,6 +196,20 @@ async fn fetch_set(s: &zenoh::Session, keys: &KeySpace, f: &Final) -> Result<Vec
     Err(last)
 }
 
+/// `<db>.corrupt-N` folders beside the database.
+fn quarantined(db: &std::path::Path) -> Vec<String> {
+    let (Some(parent), Some(name)) = (db.parent(), db.file_name()) else { return Vec::new() };
+    let prefix = format!("{}.corrupt", name.to_string_lossy());
+    std::fs::read_dir(parent)
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 fn median(v: &[u64]) -> u64 {
     let mut v = v.to_vec();
     v.sort_unstable();
@@ -210,7 +224,7 @@ async fn run(args: &Args) -> Result<bool> {
     let mut cluster = Cluster::new();
     let disk = if args.disk_faults > 0 {
         let d = Disk::mount(&cluster.path("disk"), args.tmpfs_mb).map_err(|e| anyhow!(e))?;
-        cluster.set_db(d.path().join("db"));
+        cluster.db = d.path().join("db");
         Some(Arc::new(d))
     } else {
         None
@@ -293,7 +307,7 @@ async fn run(args: &Args) -> Result<bool> {
         mean_gap_ms: args.mean_gap_ms.max(50),
         max_stop_ms: args.max_stop_ms.max(200),
         disk_fills: args.disk_faults,
-        sabotage_db: args.sabotage_wipe_db.then(|| lock(&rig.cluster).db().to_path_buf()),
+        sabotage_db: args.sabotage_wipe_db.then(|| lock(&rig.cluster).db.clone()),
     };
     let faults_started = Instant::now();
     let report = {
@@ -449,6 +463,9 @@ async fn run(args: &Args) -> Result<bool> {
     problems.extend(verdict.ghosts.iter().map(|s| format!("ghost: {s}")));
     problems.extend(verdict.unexpected.iter().map(|s| format!("unexpected job: {s}")));
     problems.extend(report.failed_restarts.iter().cloned());
+    // Nothing durable is moved aside without a real corruption (there is none here).
+    let quarantined = quarantined(&lock(&rig.cluster).db);
+    problems.extend(quarantined.iter().map(|q| format!("database moved aside: {q}")));
     if view.unparsed > 0 {
         problems.push(format!("{} worker log lines did not parse", view.unparsed));
     }
@@ -471,13 +488,17 @@ async fn run(args: &Args) -> Result<bool> {
     let table = checker::table(&verdict);
     let faults = format!(
         "| kill points | {} | coordinator {} SIGKILL + {} SIGSTOP, workers {} SIGKILL + {} SIGSTOP |\n\
-         | disk fills | {} | |\n| processes that exited by themselves | {} | counted |\n",
+         | disk fills | {} | {} with a coordinator crash and start on the full disk |\n\
+         | **databases moved aside** | {} | must be 0 |\n\
+         | processes that exited by themselves | {} | counted |\n",
         report.kill_points(),
         report.coordinator_kills,
         report.coordinator_stops,
         report.worker_kills,
         report.worker_stops,
         report.disk_fills,
+        report.full_disk_starts.len(),
+        quarantined.len(),
         report.self_exits.len(),
     );
     let text = format!(
@@ -500,6 +521,9 @@ async fn run(args: &Args) -> Result<bool> {
     }
     for s in &report.self_exits {
         eprintln!("  self exit: {s}");
+    }
+    for s in &report.full_disk_starts {
+        eprintln!("  start on a full disk: {s}");
     }
     if keep {
         let mut c = lock(&rig.cluster);
@@ -527,6 +551,9 @@ async fn run(args: &Args) -> Result<bool> {
             "worker_kills": report.worker_kills,
             "worker_stops": report.worker_stops,
             "disk_fills": report.disk_fills,
+            "disk_fill_bytes": report.disk_fill_bytes,
+            "full_disk_starts": report.full_disk_starts,
+            "quarantined": quarantined,
             "self_exits": report.self_exits,
             "restart_ms_median": median(&report.restart_ms),
             "restart_ms_max": report.restart_ms.iter().max().copied().unwrap_or(0),

@@ -30,6 +30,8 @@ pub(crate) struct NemesisReport {
     pub(crate) restart_ms: Vec<u64>,
     /// Restarts that did not answer within the bound (a liveness failure).
     pub(crate) failed_restarts: Vec<String>,
+    /// What each coordinator start on a full disk did (answered, or exited with a status).
+    pub(crate) full_disk_starts: Vec<String>,
     /// One line per fault: `t=<ms> <what>`.
     pub(crate) log: Vec<String>,
 }
@@ -146,14 +148,37 @@ pub(crate) fn run(
             && fill_after.contains(&point)
         {
             let held = rng.range(1_000, 4_000);
+            let crash = rng.range(0, 1) == 1;
             match d.fill() {
                 Ok(bytes) => {
                     rep.disk_fill_bytes.push(bytes);
-                    std::thread::sleep(Duration::from_millis(held));
+                    let start = Instant::now();
+                    let mut what = String::new();
+                    if crash {
+                        // A crash and a restart while the disk is still full: the restart
+                        // may refuse to start (exit 2), never hide the database.
+                        lock(cluster).kill_coordinator();
+                        lock(cluster).spawn_coordinator();
+                        what = full_disk_start(cluster, ready);
+                        rep.full_disk_starts.push(what.clone());
+                    }
+                    std::thread::sleep(Duration::from_millis(held).saturating_sub(start.elapsed()));
                     if let Err(e) = d.free() {
                         rep.failed_restarts.push(format!("cannot free the disk: {e}"));
                     }
-                    rep.log.push(format!("t={} disk full ({bytes} B) for {held} ms", at(t0)));
+                    if crash && !ready() {
+                        lock(cluster).kill_coordinator();
+                        restart_coordinator(cluster, &mut rep, ready);
+                    }
+                    rep.log.push(format!(
+                        "t={} disk full ({bytes} B) for {held} ms{}",
+                        at(t0),
+                        if crash {
+                            format!("; coordinator killed and started: {what}")
+                        } else {
+                            String::new()
+                        }
+                    ));
                     rep.disk_fills += 1;
                 }
                 Err(e) => rep.failed_restarts.push(format!("cannot fill the disk: {e}")),
@@ -206,6 +231,23 @@ fn restart_coordinator(
         lock(cluster).kill_coordinator();
         std::thread::sleep(Duration::from_millis(500));
     }
+}
+
+/// Waits (at most 10 s) for a coordinator started on a full disk to answer or exit.
+fn full_disk_start(cluster: &Arc<Mutex<Cluster>>, ready: &dyn Fn() -> bool) -> String {
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10) {
+        let status = lock(cluster).coordinator.as_mut().and_then(|c| c.try_wait().ok().flatten());
+        if let Some(status) = status {
+            lock(cluster).coordinator = None;
+            return format!("exited ({status}) after {} ms", start.elapsed().as_millis());
+        }
+        if ready() {
+            return format!("answered after {} ms", start.elapsed().as_millis());
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    "neither answered nor exited within 10 s".into()
 }
 
 /// Restarts any process that exited without being killed.
