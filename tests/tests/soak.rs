@@ -12,16 +12,35 @@ use std::time::Duration;
 
 use dnaas_tests::{bin, wait_output};
 
-#[test]
-fn twenty_kill_points_lose_nothing_and_run_no_ghost() {
+fn seed() -> String {
     let seed = std::env::var("DNAAS_SOAK_SEED").ok().unwrap_or_else(|| {
         let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
         (t.as_nanos() as u64 % 1_000_000_007).to_string()
     });
     eprintln!("soak seed {seed}");
+    seed
+}
+
+#[test]
+fn twenty_kill_points_lose_nothing_and_run_no_ghost() {
+    soak(&seed(), &[]);
+}
+
+/// The same with three disk fills (a tmpfs `--db`, root only), one of them with a
+/// coordinator crash and start on the full disk.
+#[test]
+#[ignore = "fails until a start on a full disk stops leaving a sled snapshot that the next start takes for corruption (../soak-findings.md F1)"]
+fn twenty_kill_points_and_disk_fills_lose_nothing() {
+    let v = soak(&seed(), &["--disk-faults", "3"]);
+    assert!(v["disk_fills"].as_u64().unwrap_or(0) >= 3, "{v}");
+}
+
+fn soak(seed: &str, extra: &[&str]) -> serde_json::Value {
+    let seed = seed.to_string();
     let child = Command::new(bin("soak"))
         .args(["--kill-points", "20", "--tasks", "1500", "--plan-jobs", "4", "--seed", &seed])
         .args(["--drain-secs", "90", "--json"])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -48,4 +67,5 @@ fn twenty_kill_points_lose_nothing_and_run_no_ghost() {
     assert!(n("tasks_done") >= 1500, "{v}");
     assert!(n("results_acked") >= 1000, "{v}");
     assert!(n("plan_jobs_done") >= 4, "not every planning job was compared: {v}");
+    v
 }

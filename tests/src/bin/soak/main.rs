@@ -540,6 +540,14 @@ async fn run(args: &Args) -> Result<bool> {
             })
             .collect();
         let _ = std::fs::write(kept.join("cases.txt"), cases.join("\n"));
+        if let Some(d) = &rig.disk {
+            // The tmpfs goes away with the run: keep a copy of the database(s) on it.
+            let _ = std::process::Command::new("cp")
+                .arg("-a")
+                .arg(d.path())
+                .arg(kept.join("disk-copy"))
+                .status();
+        }
     }
     if args.json {
         let j = serde_json::json!({
