@@ -104,10 +104,9 @@ impl Control {
         }
         let elapsed = self.started.elapsed().as_millis() as u64;
         let done = self.points_done.load(Ordering::Relaxed);
-        let left_ms = if done == 0 {
-            self.estimate_ms.saturating_sub(elapsed)
-        } else {
-            elapsed / done * self.points_total.saturating_sub(done)
+        let left_ms = match elapsed.checked_div(done) {
+            None => self.estimate_ms.saturating_sub(elapsed),
+            Some(per_point) => per_point * self.points_total.saturating_sub(done),
         };
         let per = left_ms.saturating_mul(clients as u64) / remaining.max(1);
         Duration::from_millis(((per as f64) * rng.float(0.5, 1.5)).min(5_000.0) as u64)
