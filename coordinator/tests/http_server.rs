@@ -283,7 +283,10 @@ async fn stalled_upload_body_times_out_with_408() {
 }
 
 /// An open event stream of `job` on its own connection (the connection stays busy).
-async fn open_stream(addr: SocketAddr, job: &str) -> (SendRequest<Full<Bytes>>, hyper::body::Incoming) {
+async fn open_stream(
+    addr: SocketAddr,
+    job: &str,
+) -> (SendRequest<Full<Bytes>>, hyper::body::Incoming) {
     let mut c = connect(addr).await;
     c.ready().await.unwrap();
     let resp =
@@ -406,7 +409,10 @@ async fn a_normal_request_is_answered_within_a_second_during_a_300_socket_slow_l
             _ => {}
         }
     }
-    assert!(closed > 300 - cap, "only {closed} of 300 slow sockets were closed over a cap of {cap}");
+    assert!(
+        closed > 300 - cap,
+        "only {closed} of 300 slow sockets were closed over a cap of {cap}"
+    );
     drop(slow);
     drop(c);
     let _ = server.stop.send(());

@@ -24,12 +24,11 @@ const MAX_JOB_BODY: usize = 64 << 10;
 
 /// Parses a job id path segment.
 pub(crate) fn parse_job(s: &str) -> Result<JobId, ApiError> {
-    JobId::new(s.to_string())
-        .map_err(|e| {
-            let s = planner::display::excerpt(s, 80);
-            let e = planner::display::excerpt(&e.to_string(), 160);
-            ApiError::BadRequest(format!("{s:?} is not a job id: {e}"))
-        })
+    JobId::new(s.to_string()).map_err(|e| {
+        let s = planner::display::excerpt(s, 80);
+        let e = planner::display::excerpt(&e.to_string(), 160);
+        ApiError::BadRequest(format!("{s:?} is not a job id: {e}"))
+    })
 }
 
 /// A job's status as JSON.

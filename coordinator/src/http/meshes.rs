@@ -26,8 +26,9 @@ pub(crate) fn parse_mesh(s: &str) -> Result<MeshHash, ApiError> {
 }
 
 fn parse_params_hash(s: &str) -> Result<ParamsHash, ApiError> {
-    ParamsHash::new(s.to_string())
-        .map_err(|e| ApiError::BadRequest(format!("{:?} is not a params hash: {e}", excerpt(s, 80))))
+    ParamsHash::new(s.to_string()).map_err(|e| {
+        ApiError::BadRequest(format!("{:?} is not a params hash: {e}", excerpt(s, 80)))
+    })
 }
 
 /// A JSON body with a long cache lifetime (content addressed by the hashes in its URL).

@@ -30,7 +30,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::Parser;
 use dnaas_tests::{Cluster, plan_local};
 use protocol::msg::{GraspsReply, JobList, JobState, StatusReply};
-use protocol::session::{Mode, zenoh_config};
+use protocol::session::{Program, SessionSpec, resolve};
 use protocol::{JobId, KeySpace, ParamsHash, rpc};
 
 use checker::{Expected, Final, Inputs};
@@ -120,7 +120,9 @@ fn clock_seed() -> u64 {
 }
 
 async fn open_session(endpoint: &str) -> Result<zenoh::Session> {
-    let cfg = zenoh_config(Mode::Client, &[], &[endpoint.to_string()], None, true)?;
+    // Long-lived sessions that reconnect across coordinator restarts, as a worker's do.
+    let spec = SessionSpec { connect: vec![endpoint.to_string()], ..SessionSpec::default() };
+    let cfg = resolve(Program::Worker, &spec)?.config;
     zenoh::open(cfg).await.map_err(|e| anyhow!("zenoh: {e}"))
 }
 
