@@ -353,8 +353,34 @@ fn prepare_dir(dir: &Path) -> Result<(), StoreError> {
     }
 }
 
+/// Removes the snapshots sled started but never finished (`snap.<lsn>.generating`). sled
+/// 0.34 writes a snapshot under that name and renames it when complete; a write cut short
+/// (a full disk, a crash) leaves the partial file behind, and the next open takes it for
+/// the newest snapshot and reports the whole database corrupt. The log is the source of
+/// truth (an unfinished snapshot replaces nothing), so dropping the file loses nothing.
+fn remove_unfinished_snapshots(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name.starts_with("snap.") && name.ends_with(".generating") {
+            match std::fs::remove_file(entry.path()) {
+                Ok(()) => tracing::warn!(
+                    db = %dir.display(), file = %name,
+                    "removed an unfinished sled snapshot (a write cut short)"
+                ),
+                Err(e) => tracing::warn!(
+                    db = %dir.display(), file = %name, error = %e,
+                    "cannot remove an unfinished sled snapshot"
+                ),
+            }
+        }
+    }
+}
+
 /// Opens sled, catching its panics (it panics on some damaged files).
 fn open_sled(cfg: &StoreConfig) -> Result<Trees, StoreError> {
+    remove_unfinished_snapshots(&cfg.dir);
     let c = cfg.clone();
     let opened = std::panic::catch_unwind(move || {
         sled::Config::new()
@@ -689,6 +715,26 @@ mod tests {
         assert!(e.to_string().contains(&cfg.dir.display().to_string()), "{e}");
         assert!(!dir.path().join("db.corrupt-0").exists(), "the live database was moved aside");
         assert_eq!(first.next_epoch().unwrap(), 2, "the first handle lost its database");
+    }
+
+    /// The soak's finding F1: a snapshot cut short by a full disk (sled leaves
+    /// `snap.<lsn>.generating` behind) made the next open report corruption and move the
+    /// intact database aside.
+    #[test]
+    fn an_unfinished_snapshot_left_by_a_full_disk_hides_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = StoreConfig::new(dir.path().join("db"));
+        {
+            let (store, _) = SledStore::open(&cfg).unwrap();
+            assert_eq!(store.next_epoch().unwrap(), 1);
+            store.flush().unwrap();
+        }
+        // What ENOSPC leaves: a few bytes of a snapshot that was never renamed.
+        std::fs::write(cfg.dir.join("snap.FFFFFFFFFFFFFFF0.generating"), [0u8; 7]).unwrap();
+        let (store, outcome) = SledStore::open(&cfg).expect("reopen");
+        assert_eq!(outcome, OpenOutcome::Opened, "the intact database was moved aside");
+        assert_eq!(store.next_epoch().unwrap(), 2, "the stored epoch was lost");
+        assert!(!cfg.dir.join("snap.FFFFFFFFFFFFFFF0.generating").exists());
     }
 
     #[test]
