@@ -52,7 +52,8 @@ pub(crate) fn run_in(ns: &str, config: &Path, endpoint: &str) -> Seen {
     let line = o
         .stdout
         .lines()
-        .find(|l| l.starts_with("PROBE "))
+        // libtest may print "test tls::tls_probe ... " on the same line first.
+        .find_map(|l| l.find("PROBE ").map(|i| &l[i..]))
         .unwrap_or_else(|| panic!("the probe printed no result: {}\n{}", o.stdout, o.stderr))
         .to_string();
     let field = |k: &str| {
