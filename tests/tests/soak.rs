@@ -27,10 +27,20 @@ fn twenty_kill_points_lose_nothing_and_run_no_ghost() {
 }
 
 /// The same with three disk fills (a tmpfs `--db`, root only), one of them with a
-/// coordinator crash and start on the full disk.
+/// coordinator crash and start on the full disk. (Seed 5 found F1 here: a sled snapshot cut
+/// short by the full disk made the next start quarantine the intact database.)
 #[test]
-#[ignore = "fails until a start on a full disk stops leaving a sled snapshot that the next start takes for corruption (../soak-findings.md F1)"]
 fn twenty_kill_points_and_disk_fills_lose_nothing() {
+    // Mounting a tmpfs needs root.
+    let root = Command::new("id").arg("-u").output().map(|o| o.stdout == b"0\n").unwrap_or(false);
+    if !root {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "the disk-fault soak needs root under CI"
+        );
+        eprintln!("SKIP: the disk-fault soak mounts a tmpfs and needs root");
+        return;
+    }
     let v = soak(&seed(), &["--disk-faults", "3"]);
     assert!(v["disk_fills"].as_u64().unwrap_or(0) >= 3, "{v}");
 }

@@ -281,10 +281,10 @@ fn dockerfile_builds_every_binary_from_paths_that_exist() {
     let mut stages = BTreeSet::new();
     let mut installed = BTreeSet::new();
     for line in text.lines().map(str::trim) {
-        if let Some(rest) = line.strip_prefix("FROM ") {
-            if let Some((_, name)) = rest.split_once(" AS ") {
-                stages.insert(name.trim().to_string());
-            }
+        if let Some(rest) = line.strip_prefix("FROM ")
+            && let Some((_, name)) = rest.split_once(" AS ")
+        {
+            stages.insert(name.trim().to_string());
         }
         for part in line.split("--from=").skip(1) {
             let stage = part.split_whitespace().next().unwrap();
@@ -297,11 +297,12 @@ fn dockerfile_builds_every_binary_from_paths_that_exist() {
             assert!(line.contains("--locked"), "{line}: builds must use Cargo.lock");
             assert!(manifest.contains("[[bin]]"), "{path} has no binary");
         }
-        if let Some(copy) = line.strip_prefix("COPY ") {
-            if !copy.starts_with("--from") && !copy.starts_with('.') {
-                let src = copy.split_whitespace().next().unwrap();
-                assert!(repo().join(src).exists(), "COPY {src}: not in the repository");
-            }
+        if let Some(copy) = line.strip_prefix("COPY ")
+            && !copy.starts_with("--from")
+            && !copy.starts_with('.')
+        {
+            let src = copy.split_whitespace().next().unwrap();
+            assert!(repo().join(src).exists(), "COPY {src}: not in the repository");
         }
     }
     assert_eq!(installed, ["client", "coordinator", "worker"].map(String::from).into());
