@@ -6,6 +6,7 @@
 //! for `cargo test --workspace`: the coordinator, worker and client packages have
 //! integration tests of their own).
 
+use std::collections::BTreeSet;
 use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -33,12 +34,21 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
-/// A free loopback TCP port (bound, read, released).
+/// A free loopback TCP port (bound, read, released), never one this process was given
+/// before: the kernel may hand the same port out again before its first user binds it (a
+/// coordinator's zenoh port and its HTTP port once came out equal).
 pub fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("free port")
+    static GIVEN: std::sync::Mutex<BTreeSet<u16>> = std::sync::Mutex::new(BTreeSet::new());
+    loop {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .expect("free port");
+        let mut given = GIVEN.lock().unwrap_or_else(|e| e.into_inner());
+        if given.insert(port) {
+            return port;
+        }
+    }
 }
 
 /// Output of a finished command.
