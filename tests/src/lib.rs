@@ -305,8 +305,21 @@ impl Cluster {
     }
 }
 
+/// The last `lines` lines of `text`.
+fn tail(text: &str, lines: usize) -> String {
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}
+
 impl Drop for Cluster {
     fn drop(&mut self) {
+        // A failing test shows what the processes said: CI keeps no temporary folders.
+        if std::thread::panicking() {
+            eprintln!("--- coordinator log (last 80 lines):\n{}", tail(&self.coordinator_log(), 80));
+            for i in 0..self.workers.len() {
+                eprintln!("--- worker {i} log (last 30 lines):\n{}", tail(&self.worker_log(i), 30));
+            }
+        }
         for w in &mut self.workers {
             let _ = Command::new("kill").arg("-CONT").arg(w.id().to_string()).status();
             let _ = w.kill();
