@@ -11,7 +11,9 @@
 //! result gets no reply so its worker retries, a status is read from the store). Every
 //! 500 ms it tries to recover exactly as a restart does: reopen the database, take a new
 //! epoch (a write and a flush: the probe), delete the records of the submissions it refused,
-//! and replay every unfinished job from the store into a new engine.
+//! and replay every unfinished job from the store into a new engine. Should the failed
+//! database handle not close (sled's flush on closing never returns), the process exits
+//! with [`EXIT_STORAGE_STUCK`] instead, so that a restart replays.
 //!
 //! It runs on its own OS thread (sled's flush blocks), never on a tokio worker.
 
@@ -28,7 +30,11 @@ use tokio::sync::{mpsc, oneshot};
 use crate::engine::{
     Command, Engine, EngineConfig, Event, JobRecord, Reply, Token, status_of_record,
 };
-use crate::store::{Store, StoreError};
+use crate::store::{FaultKind, Store, StoreError};
+
+/// The exit status when the database cannot be reopened in this process (EX_TEMPFAIL): a
+/// service manager restarts the coordinator, which replays from the database.
+pub(crate) const EXIT_STORAGE_STUCK: i32 = 75;
 
 /// How often a degraded engine thread tries to recover (ms).
 const RECOVER_EVERY_MS: u64 = 500;
@@ -539,6 +545,18 @@ impl Actor {
                                     Ok(()) => Mode::Running(Box::new(engine)),
                                     Err(e) => Mode::Degraded(self.degrade(&e)),
                                 }
+                            }
+                            Err(e) if e.kind() == FaultKind::Stuck => {
+                                // Everything acknowledged is durable, so ending the process
+                                // loses nothing; a restart replays exactly as this would.
+                                tracing::error!(
+                                    error = %e,
+                                    code = EXIT_STORAGE_STUCK,
+                                    "exiting: the database cannot be reopened in this process; \
+                                     start the coordinator again to resume (a service manager \
+                                     does so by itself)"
+                                );
+                                std::process::exit(EXIT_STORAGE_STUCK);
                             }
                             Err(e) => {
                                 if e.to_string() != d.error {

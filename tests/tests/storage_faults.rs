@@ -91,7 +91,10 @@ fn http(port: u16, method: &str, path: &str, body: &[u8]) -> (u16, String) {
     s.write_all(body).unwrap();
     let mut out = Vec::new();
     if let Err(e) = s.read_to_end(&mut out) {
-        panic!("{method} {path}: reading the reply: {e}; got so far: {:?}", String::from_utf8_lossy(&out));
+        panic!(
+            "{method} {path}: reading the reply: {e}; got so far: {:?}",
+            String::from_utf8_lossy(&out)
+        );
     }
     let text = String::from_utf8_lossy(&out).into_owned();
     let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
@@ -367,6 +370,38 @@ fn a_full_disk_is_refused_clearly_nothing_undurable_is_acknowledged_and_it_recov
     assert!(corrupt_copies(&c.db).is_empty(), "the database was moved aside");
     let (st, _) = http(port, "POST", "/api/v1/meshes?format=obj", sphere_obj(0.04, 20).as_bytes());
     assert_eq!(st, 201, "uploads work again");
+}
+
+/// sled 0.34 wedges when a value large enough for its blob files cannot be written (every
+/// later flush, also the one on closing, waits forever): the coordinator stored meshes,
+/// grasp sets and sampling results that large, so one upload on a full disk made recovery
+/// hang. The store now splits long values into small parts; this failed (the reopen never
+/// returned) before.
+#[test]
+fn a_long_value_refused_by_a_full_disk_leaves_the_store_reopenable() {
+    use coordinator::store::{FaultKind, SledStore, Storage, StoreConfig};
+    use planner::mesh::MeshHash;
+
+    let Some(fs) = Tmpfs::mount("16m") else { return };
+    let cfg = StoreConfig::new(fs.path("db"));
+    let (store, _) = SledStore::open(&cfg).expect("open");
+    store.next_epoch().expect("epoch");
+    let big: Vec<u8> =
+        (0..1u32 << 20).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+    fs.fill();
+    let hash = MeshHash([7; 32]);
+    let e = store.put_mesh(&hash, &big).and_then(|()| store.flush()).expect_err("a full disk");
+    assert_eq!(e.kind(), FaultKind::Full, "{e}");
+    fs.free();
+    let t = Instant::now();
+    store
+        .reopen()
+        .unwrap_or_else(|e| panic!("no reopen after space returned ({:?}): {e}", t.elapsed()));
+    store.put_mesh(&hash, &big).expect("the write after recovery");
+    store.flush().expect("flush");
+    assert_eq!(store.get_mesh(&hash).expect("read"), Some(big));
+    let blobs = std::fs::read_dir(cfg.dir.join("blobs")).map(|r| r.count()).unwrap_or(0);
+    assert_eq!(blobs, 0, "sled wrote blob files");
 }
 
 #[test]

@@ -23,6 +23,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::engine::{JobRecord, decode_job};
 
+mod parts;
+
+use parts::Values;
+
 /// The class of a storage failure: decides between refusing, retrying and quarantining.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultKind {
@@ -40,6 +44,9 @@ pub enum FaultKind {
     Corrupt,
     /// Any other I/O error.
     Io,
+    /// The failed handle could not be closed: sled's own flush on closing it did not return
+    /// (see [`parts`]). Only a new process can open the database again.
+    Stuck,
 }
 
 /// A classified storage failure, naming the database directory.
@@ -68,6 +75,10 @@ fn describe(kind: FaultKind, path: &Path, detail: &str) -> String {
             format!("the parent directory of the database path {p} does not exist")
         }
         FaultKind::Corrupt => format!("the database {p} is corrupt: {detail}"),
+        FaultKind::Stuck => format!(
+            "the database {p} cannot be closed after a storage failure ({detail}); only a \
+             restart of the coordinator can open it again"
+        ),
         FaultKind::Io => format!("I/O error on the database {p}: {detail}"),
     }
 }
@@ -87,6 +98,9 @@ pub enum StoreError {
         #[source]
         source: protocol::CodecError,
     },
+    /// A long value's parts are missing or do not match its manifest.
+    #[error("storage: damaged value: {0}")]
+    Damaged(String),
     /// sled reported an error (classified into a [`Fault`] before it leaves the store).
     #[error("storage: {0}")]
     Sled(#[from] sled::Error),
@@ -97,7 +111,7 @@ impl StoreError {
     pub fn kind(&self) -> FaultKind {
         match self {
             StoreError::Fault(f) => f.kind,
-            StoreError::Decode { .. } => FaultKind::Corrupt,
+            StoreError::Decode { .. } | StoreError::Damaged(_) => FaultKind::Corrupt,
             StoreError::Sled(e) => classify_sled(e).0,
         }
     }
@@ -213,6 +227,9 @@ struct Trees {
     set_meta: sled::Tree,
     jobs: sled::Tree,
     results: sled::Tree,
+    /// Where long values of the trees above are (see [`parts`]).
+    manifests: sled::Tree,
+    parts: sled::Tree,
 }
 
 impl Trees {
@@ -224,8 +241,27 @@ impl Trees {
             set_meta: db.open_tree("grasp_set_meta")?,
             jobs: db.open_tree("jobs")?,
             results: db.open_tree("task_results")?,
+            manifests: db.open_tree("manifests")?,
+            parts: db.open_tree("parts")?,
             db,
         })
+    }
+
+    fn values<'a>(&'a self, tag: u8, main: &'a sled::Tree) -> Values<'a> {
+        Values { tag, main, manifests: &self.manifests, parts: &self.parts, db: &self.db }
+    }
+
+    /// Meshes, grasp sets and task results: the trees whose values may be long.
+    fn mesh_values(&self) -> Values<'_> {
+        self.values(1, &self.meshes)
+    }
+
+    fn set_values(&self) -> Values<'_> {
+        self.values(2, &self.sets)
+    }
+
+    fn result_values(&self) -> Values<'_> {
+        self.values(3, &self.results)
     }
 }
 
@@ -399,6 +435,23 @@ fn open_sled(cfg: &StoreConfig) -> Result<Trees, StoreError> {
     }
 }
 
+/// How long closing a failed sled handle may take before the store gives up on it.
+const CLOSE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Drops `trees` (sled flushes on drop) on a thread of its own and waits at most `limit`;
+/// `Err` when it did not finish (the thread is left behind, holding the handle).
+fn close_within(trees: Trees, limit: std::time::Duration) -> Result<(), ()> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let spawned = std::thread::Builder::new().name("dnaas-sled-close".into()).spawn(move || {
+        drop(trees);
+        let _ = tx.send(());
+    });
+    match spawned {
+        Ok(_) => rx.recv_timeout(limit).map_err(|_| ()),
+        Err(_) => Err(()),
+    }
+}
+
 /// Writes, syncs and removes a small file in `dir`: whether it takes writes at all.
 fn probe_writable(dir: &Path) -> Result<(), std::io::Error> {
     let p = dir.join(".dnaas-write-probe");
@@ -513,7 +566,15 @@ impl Storage for SledStore {
     fn reopen(&self) -> Result<(), StoreError> {
         let mut g = self.trees.write().unwrap_or_else(PoisonError::into_inner);
         // sled's file lock is per open file: the old handle must be gone before reopening.
-        *g = None;
+        if let Some(old) = g.take() {
+            close_within(old, CLOSE_TIMEOUT).map_err(|()| {
+                fault(
+                    FaultKind::Stuck,
+                    &self.cfg.dir,
+                    format!("sled did not finish closing within {} s", CLOSE_TIMEOUT.as_secs()),
+                )
+            })?;
+        }
         // A directory that takes no writes cannot be reopened usefully.
         probe_writable(&self.cfg.dir)
             .map_err(|io| fault(classify_io(&io), &self.cfg.dir, io.to_string()))?;
@@ -524,10 +585,7 @@ impl Storage for SledStore {
     }
 
     fn put_mesh(&self, hash: &MeshHash, blob: &[u8]) -> Result<(), StoreError> {
-        self.write(|t| {
-            t.meshes.insert(hash.0, blob)?;
-            Ok(())
-        })
+        self.write(|t| t.mesh_values().insert(&hash.0, blob))
     }
 
     fn put_mesh_meta(&self, hash: &MeshHash, meta: &MeshMeta) -> Result<(), StoreError> {
@@ -540,8 +598,7 @@ impl Storage for SledStore {
     fn list_meshes(&self) -> Result<Vec<(MeshHash, Option<MeshMeta>)>, StoreError> {
         self.read(|t| {
             let mut out = Vec::new();
-            for k in t.meshes.iter().keys() {
-                let k = k?;
+            for k in t.mesh_values().keys_with_prefix(&[])? {
                 let Ok(bytes) = <[u8; 32]>::try_from(k.as_ref()) else { continue };
                 let hash = MeshHash(bytes);
                 let meta = match t.mesh_meta.get(hash.0)? {
@@ -558,11 +615,11 @@ impl Storage for SledStore {
     }
 
     fn has_mesh(&self, hash: &MeshHash) -> Result<bool, StoreError> {
-        self.read(|t| Ok(t.meshes.contains_key(hash.0)?))
+        self.read(|t| t.mesh_values().contains(&hash.0))
     }
 
     fn get_mesh(&self, hash: &MeshHash) -> Result<Option<Vec<u8>>, StoreError> {
-        self.read(|t| Ok(t.meshes.get(hash.0)?.map(|v| v.to_vec())))
+        self.read(|t| t.mesh_values().get(&hash.0))
     }
 
     fn put_grasp_set(
@@ -575,7 +632,7 @@ impl Storage for SledStore {
     ) -> Result<(), StoreError> {
         self.write(|t| {
             let k = set_key(mesh, params);
-            t.sets.insert(&k, set)?;
+            t.set_values().insert(&k, set)?;
             t.set_meta.insert(&k, encode(&SetMeta { job: job.clone(), created_ms }))?;
             Ok(())
         })
@@ -586,7 +643,7 @@ impl Storage for SledStore {
         mesh: &MeshHash,
         params: &ParamsHash,
     ) -> Result<Option<Vec<u8>>, StoreError> {
-        self.read(|t| Ok(t.sets.get(set_key(mesh, params))?.map(|v| v.to_vec())))
+        self.read(|t| t.set_values().get(&set_key(mesh, params)))
     }
 
     fn list_grasp_sets(&self, mesh: &MeshHash) -> Result<Vec<GraspSetEntry>, StoreError> {
@@ -627,10 +684,9 @@ impl Storage for SledStore {
     fn delete_job(&self, job: &JobId) -> Result<(), StoreError> {
         self.write(|t| {
             t.jobs.remove(job.as_str().as_bytes())?;
-            let keys: Vec<_> =
-                t.results.scan_prefix(results_prefix(job)).keys().collect::<Result<_, _>>()?;
-            for k in keys {
-                t.results.remove(k)?;
+            let values = t.result_values();
+            for k in values.keys_with_prefix(&results_prefix(job))? {
+                values.remove(&k)?;
             }
             Ok(())
         })
@@ -652,21 +708,20 @@ impl Storage for SledStore {
     }
 
     fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError> {
-        self.write(|t| {
-            t.results.insert(result_key(task), output)?;
-            Ok(())
-        })
+        self.write(|t| t.result_values().insert(&result_key(task), output))
     }
 
     fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
         self.read(|t| {
             let prefix = results_prefix(job);
             let mut out = Vec::new();
-            for kv in t.results.scan_prefix(&prefix) {
-                let (k, v) = kv?;
+            let values = t.result_values();
+            for k in values.keys_with_prefix(&prefix)? {
                 let task: TaskId = decode(&k[prefix.len()..])
                     .map_err(|source| StoreError::Decode { key: "task_results".into(), source })?;
-                out.push((task, v.to_vec()));
+                if let Some(v) = values.get(&k)? {
+                    out.push((task, v));
+                }
             }
             Ok(out)
         })
@@ -674,10 +729,9 @@ impl Storage for SledStore {
 
     fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
         self.write(|t| {
-            let keys: Vec<_> =
-                t.results.scan_prefix(results_prefix(job)).keys().collect::<Result<_, _>>()?;
-            for k in keys {
-                t.results.remove(k)?;
+            let values = t.result_values();
+            for k in values.keys_with_prefix(&results_prefix(job))? {
+                values.remove(&k)?;
             }
             Ok(())
         })
