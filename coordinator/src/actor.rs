@@ -22,13 +22,13 @@ use std::time::{Duration, Instant};
 
 use protocol::msg::{
     ClaimReply, CompleteReply, CompleteRequest, GraspsReply, JobEvent, JobList, Refused,
-    RenewReply, RenewRequest, StatusReply, SubmitReply, TaskOutput, WorkerList,
+    RenewReply, RenewRequest, StatusReply, SubmitReply, TaskOutput, WorkerInfo, WorkerList,
 };
 use protocol::{JobId, WorkerId, decode, encode};
 use tokio::sync::{mpsc, oneshot};
 
 use crate::engine::{
-    Command, Engine, EngineConfig, Event, JobRecord, Reply, Token, status_of_record,
+    Command, Engine, EngineConfig, Event, JobRecord, LIST_LEN, Reply, Token, status_of_record,
 };
 use crate::store::{FaultKind, Store, StoreError};
 
@@ -305,6 +305,9 @@ struct Degraded {
     refusal: Refused,
     next_try: u64,
     claims: Vec<(u64, oneshot::Sender<ClaimReply>)>,
+    /// The workers the dropped engine knew (their leases died with it), kept up to date by
+    /// liveliness notifications and handed to the next engine.
+    workers: Vec<WorkerInfo>,
 }
 
 enum Mode {
@@ -392,7 +395,7 @@ impl Actor {
         Ok(())
     }
 
-    fn degrade(&mut self, e: &StoreError) -> Degraded {
+    fn degrade(&mut self, e: &StoreError, engine: &Engine) -> Degraded {
         let refusal = e.refused();
         tracing::error!(
             error = %e,
@@ -400,11 +403,14 @@ impl Actor {
              dropped and rebuilt from the database once it takes writes again"
         );
         self.waiters.fail_all(&refusal);
+        let workers =
+            engine.worker_infos().into_iter().map(|w| WorkerInfo { busy: 0, ..w }).collect();
         Degraded {
             error: e.to_string(),
             refusal,
             next_try: self.now() + RECOVER_EVERY_MS,
             claims: Vec::new(),
+            workers,
         }
     }
 
@@ -439,12 +445,20 @@ impl Actor {
                 let _ = reply.send(r);
             }
             Request::List { reply } => {
-                let _ = reply.send(Err(d.refusal.clone()));
+                let _ = reply.send(self.stored_list().map_err(|_| d.refusal.clone()));
             }
             Request::Workers { reply } => {
-                let _ = reply.send(Err(d.refusal.clone()));
+                let _ = reply.send(Ok(WorkerList { workers: d.workers.clone() }));
             }
         }
+    }
+
+    /// Recent jobs as the store has them (what `list` answers while degraded).
+    fn stored_list(&self) -> Result<JobList, StoreError> {
+        let mut records: Vec<JobRecord> =
+            self.store.jobs()?.into_iter().filter(|r| !self.undo.contains(&r.id)).collect();
+        records.sort_by(|a, b| b.created_ms.cmp(&a.created_ms).then_with(|| b.id.cmp(&a.id)));
+        Ok(JobList { jobs: records.iter().take(LIST_LEN).map(status_of_record).collect() })
     }
 
     /// Recovers as a restart does; the new engine, or why not yet.
@@ -512,17 +526,19 @@ impl Actor {
                         Ok(()) => match self.store.fault() {
                             // A write outside this thread (an upload) failed: sled refuses
                             // every write now, so stop before the next batch is lost.
-                            Some(f) => Mode::Degraded(self.degrade(&StoreError::Fault(f))),
+                            Some(f) => Mode::Degraded(self.degrade(&StoreError::Fault(f), &engine)),
                             None => Mode::Running(engine),
                         },
-                        Err(e) => Mode::Degraded(self.degrade(&e)),
+                        Err(e) => Mode::Degraded(self.degrade(&e, &engine)),
                     }
                 }
                 Mode::Degraded(mut d) => {
                     for input in batch {
                         match input {
                             Input::Call(req) => self.answer_degraded(&mut d, req),
-                            Input::Notify(_) => {}
+                            Input::Notify(e) => {
+                                note_liveliness(&mut d.workers, self.cfg.max_workers, e)
+                            }
                             Input::Stop => running = false,
                         }
                     }
@@ -536,6 +552,10 @@ impl Actor {
                     if running && now >= d.next_try {
                         match self.try_recover() {
                             Ok(mut engine) => {
+                                let t = self.now();
+                                for w in d.workers.iter().filter(|w| w.alive) {
+                                    engine.handle(t, Event::WorkerUp(w.worker.clone()));
+                                }
                                 for (_, tx) in d.claims.drain(..) {
                                     let _ = tx.send(ClaimReply { leases: Vec::new() });
                                 }
@@ -543,7 +563,7 @@ impl Actor {
                                 let cmds = engine.take_commands();
                                 match self.execute(cmds) {
                                     Ok(()) => Mode::Running(Box::new(engine)),
-                                    Err(e) => Mode::Degraded(self.degrade(&e)),
+                                    Err(e) => Mode::Degraded(self.degrade(&e, &engine)),
                                 }
                             }
                             Err(e) if e.kind() == FaultKind::Stuck => {
@@ -575,6 +595,20 @@ impl Actor {
             };
         }
         tracing::info!("engine stopped");
+    }
+}
+
+/// A worker joined or left while degraded.
+fn note_liveliness(workers: &mut Vec<WorkerInfo>, cap: usize, e: Event) {
+    let (id, alive) = match e {
+        Event::WorkerUp(id) => (id, true),
+        Event::WorkerDown(id) => (id, false),
+        _ => return,
+    };
+    if let Some(w) = workers.iter_mut().find(|w| w.worker == id) {
+        w.alive = alive;
+    } else if alive && workers.len() < cap {
+        workers.push(WorkerInfo { worker: id, alive, capacity: 0, busy: 0, completed: 0 });
     }
 }
 
@@ -940,7 +974,12 @@ mod tests {
         let renew =
             RenewRequest { worker: worker(), leases: vec![(lease.task.clone(), lease.attempt)] };
         assert_eq!(rig.engine.renew(renew).await.unwrap().valid, vec![false]);
-        assert!(rig.engine.list().await.unwrap().is_err());
+        // The listings still answer: jobs from the store, workers as last known (no leases).
+        let list = rig.engine.list().await.unwrap().expect("list while degraded");
+        assert!(list.jobs.iter().any(|j| j.job == lease.task.job), "{list:?}");
+        let workers = rig.engine.workers().await.unwrap().expect("workers while degraded");
+        assert_eq!(workers.workers.len(), 1, "{workers:?}");
+        assert_eq!((workers.workers[0].worker.clone(), workers.workers[0].busy), (worker(), 0));
         // Status is read from the store: the job's record is there.
         match rig.engine.status(lease.task.job.clone()).await.unwrap() {
             StatusReply::Status(s) => assert_eq!(s.job, lease.task.job),

@@ -34,6 +34,9 @@ use job::{Next, Pipeline};
 pub use stage::Stage;
 pub use types::{Command, EngineConfig, Event, JobKind, JobRecord, Reply, Token, decode_job};
 
+/// How many jobs `list` returns, newest first.
+pub const LIST_LEN: usize = 200;
+
 /// Where a lease's expiry sits in the deadline index.
 type DeadlineKey = (u64, u64);
 
@@ -298,13 +301,18 @@ impl Engine {
     }
 
     fn on_list(&mut self, token: Token) {
-        let jobs = self.order.values().rev().take(200).map(|j| self.status_of(j)).collect();
+        let jobs = self.order.values().rev().take(LIST_LEN).map(|j| self.status_of(j)).collect();
         self.reply(token, Reply::List(JobList { jobs }));
     }
 
     fn on_workers(&mut self, token: Token) {
-        let workers = self
-            .workers
+        let workers = self.worker_infos();
+        self.reply(token, Reply::Workers(WorkerList { workers }));
+    }
+
+    /// The workers this engine knows, as `workers` reports them.
+    pub(crate) fn worker_infos(&self) -> Vec<WorkerInfo> {
+        self.workers
             .iter()
             .map(|(id, w)| WorkerInfo {
                 worker: id.clone(),
@@ -313,8 +321,7 @@ impl Engine {
                 busy: w.leases.len() as u32,
                 completed: w.completed,
             })
-            .collect();
-        self.reply(token, Reply::Workers(WorkerList { workers }));
+            .collect()
     }
 
     fn on_worker_up(&mut self, worker: WorkerId) {
