@@ -646,18 +646,24 @@ fn rss_kib(pid: u32) -> u64 {
         .unwrap_or(0)
 }
 
-/// The coordinator's memory after 1k and after 10k one-task no-op jobs (bounded state: the
-/// second figure should not be ten times the first). Run with
-/// `cargo test -p dnaas-tests --test storage_faults -- --ignored --nocapture memory`.
+/// Bounded state: the coordinator's memory levels off over 10,000 one-task no-op jobs. With
+/// sled's cache at 8 MiB its RSS went 50, 57, 63, 67 MiB after 1k, 4k, 7k and 10k jobs (sled's
+/// cache filling to its bound; 58, 60, 60 when measured 2 s after each step); with the
+/// retention made unbounded (`DNAAS_MEM_ARGS="--retention 86400 --retention-jobs 1000000"`,
+/// which this test also takes, to measure) it went 50, 74, 93, 110 MiB. The check: less than
+/// 20 MiB more between 4k and 10k jobs (unbounded: 36). About 15 s.
 #[test]
-#[ignore = "a measurement (about a minute), not a check"]
-fn memory_after_1k_and_10k_noop_jobs() {
+fn memory_levels_off_over_10k_jobs() {
     use protocol::msg::{JobState, StatusReply, Submission, SubmitReply};
     use protocol::session::{Program, SessionSpec, resolve};
     use protocol::{KeySpace, rpc};
 
     let mut c = Cluster::new();
-    c.start_coordinator(&["--workers", "2", "--worker-slots", "8", "--queue-capacity", "256"]);
+    let extra = std::env::var("DNAAS_MEM_ARGS").unwrap_or_default();
+    let mut args = vec!["--workers", "2", "--worker-slots", "8", "--queue-capacity", "256"];
+    args.extend(["--cache-capacity-bytes", "8388608"]);
+    args.extend(extra.split_whitespace());
+    c.start_coordinator(&args);
     let pid = c.coordinator.as_ref().unwrap().id();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     let endpoint = c.endpoint();
@@ -668,7 +674,8 @@ fn memory_after_1k_and_10k_noop_jobs() {
         let keys = KeySpace::new("dnaas").unwrap();
         let start = Instant::now();
         let mut submitted = 0u32;
-        for target in [1_000u32, 10_000] {
+        let mut rss = Vec::new();
+        for target in [1_000u32, 4_000, 7_000, 10_000] {
             let mut last = None;
             while submitted < target {
                 let batch: Vec<_> = (0..64.min(target - submitted))
@@ -702,12 +709,16 @@ fn memory_after_1k_and_10k_noop_jobs() {
                 }
                 tokio::time::sleep(Duration::from_millis(50)).await;
             }
-            tokio::time::sleep(Duration::from_secs(2)).await;
+            let mib = rss_kib(pid) / 1024;
             println!(
-                "after {target} no-op jobs ({:.0} s): coordinator RSS {} MiB",
+                "after {target} no-op jobs ({:.0} s): coordinator RSS {mib} MiB",
                 start.elapsed().as_secs_f64(),
-                rss_kib(pid) / 1024
             );
+            rss.push(mib);
         }
+        assert!(
+            rss[3] < rss[1] + 20,
+            "memory grows with the number of jobs: {rss:?} MiB after 1k, 4k, 7k, 10k"
+        );
     });
 }
