@@ -281,6 +281,20 @@ impl Cluster {
         cmd.stdin(Stdio::null()).stdout(Stdio::null()).stderr(log).spawn().expect("spawn worker")
     }
 
+    /// Waits until worker `i`'s log contains `needle` (e.g. `leased`, logged at debug level
+    /// with `RUST_LOG=...,worker::run=debug`); panics with the log after `timeout`.
+    pub fn wait_worker_log(&self, i: usize, needle: &str, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while !self.worker_log(i).contains(needle) {
+            assert!(
+                Instant::now() < deadline,
+                "worker {i} never logged {needle:?}:\n{}",
+                self.worker_log(i)
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// Worker `i`'s log so far.
     pub fn worker_log(&self, i: usize) -> String {
         std::fs::read_to_string(self.path(&format!("worker-{i}.log"))).unwrap_or_default()

@@ -10,6 +10,8 @@ use dnaas_tests::{Cluster, plan_local, read_set, signal, wait_output};
 
 const MESH: &str = "example:box";
 const T: Duration = Duration::from_secs(180);
+/// A worker's log level at which it logs each lease it takes (`leased`).
+const LEASES_LOGGED: &str = "info,zenoh=warn,worker::run=debug";
 
 fn submit_wait(c: &Cluster, seed: &str, out: &str) -> dnaas_tests::Output {
     let out = c.path(out);
@@ -111,7 +113,7 @@ fn embedded_workers_and_cache_hits_by_request_and_by_mesh_hash_also_after_restar
 fn sigkill_of_a_worker_mid_job_loses_nothing() {
     let mut c = Cluster::new();
     c.start_coordinator(&["--workers", "0", "--worker-grace-ms", "500"]);
-    let slow = [("DNAAS_TEST_TASK_DELAY_MS", "150")];
+    let slow = [("DNAAS_TEST_TASK_DELAY_MS", "150"), ("RUST_LOG", LEASES_LOGGED)];
     c.start_worker(&slow, &[]);
     c.start_worker(&slow, &[]);
     let out = c.path("k.json");
@@ -126,7 +128,8 @@ fn sigkill_of_a_worker_mid_job_loses_nothing() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    std::thread::sleep(Duration::from_millis(1500));
+    // Kill it while it holds a lease.
+    c.wait_worker_log(0, "leased", T);
     signal(&c.workers[0], "KILL");
     let o = wait_output(child, T, "submit");
     assert_eq!(o.code(), 0, "{}", o.stderr);
@@ -141,7 +144,10 @@ fn sigkill_of_a_worker_mid_job_loses_nothing() {
 fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
     let mut c = Cluster::new();
     c.start_coordinator(&["--workers", "0", "--lease-ms", "1000"]);
-    let paused = c.start_worker(&[("DNAAS_TEST_TASK_DELAY_MS", "400")], &["--slots", "1"]);
+    let paused = c.start_worker(
+        &[("DNAAS_TEST_TASK_DELAY_MS", "400"), ("RUST_LOG", LEASES_LOGGED)],
+        &["--slots", "1"],
+    );
     let out = c.path("s.json");
     let child = c.spawn_client(&[
         "submit",
@@ -155,7 +161,7 @@ fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
         out.to_str().unwrap(),
     ]);
     // Let it take a lease, then freeze it well past the lease; another worker finishes.
-    std::thread::sleep(Duration::from_millis(1200));
+    c.wait_worker_log(paused, "leased", T);
     signal(&c.workers[paused], "STOP");
     c.start_worker(&[], &[]);
     let o = wait_output(child, T, "submit");
@@ -203,7 +209,6 @@ fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
         std::thread::sleep(Duration::from_millis(50));
     }
     c.kill_coordinator();
-    std::thread::sleep(Duration::from_millis(300));
     c.restart_coordinator();
     let deadline = Instant::now() + T;
     loop {
@@ -313,7 +318,8 @@ fn a_mesh_that_fails_deterministically_fails_fast_without_stalling_others() {
 fn a_worker_started_before_the_coordinator_joins_when_it_comes_up() {
     let mut c = Cluster::new();
     c.start_worker(&[], &[]);
-    std::thread::sleep(Duration::from_millis(1500));
+    // It is up and looking for a coordinator that is not there yet.
+    c.wait_worker_log(0, "connecting to", T);
     c.start_coordinator(&["--workers", "0"]);
     let o = submit_wait(&c, "9", "e.json");
     assert_eq!(o.code(), 0, "{}", o.stderr);
@@ -336,7 +342,13 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
                 accepted.push(o.stdout.trim().to_string());
             }
         }
-        std::thread::sleep(Duration::from_millis(300 + 250 * round));
+        // Kill once a job of this burst is done and others are still being written.
+        let burst = &accepted[accepted.len().saturating_sub(4)..];
+        let deadline = Instant::now() + T;
+        while !burst.iter().any(|job| c.client(&["status", job], T).stdout.contains("\"done\"")) {
+            assert!(Instant::now() < deadline, "no job of burst {round} finished");
+            std::thread::sleep(Duration::from_millis(20));
+        }
         for job in &accepted {
             let s = c.client(&["status", job], Duration::from_secs(20));
             if s.code() == 0 && s.stdout.contains("\"done\"") && !done.iter().any(|(j, _)| j == job)
