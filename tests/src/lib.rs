@@ -315,7 +315,10 @@ impl Drop for Cluster {
     fn drop(&mut self) {
         // A failing test shows what the processes said: CI keeps no temporary folders.
         if std::thread::panicking() {
-            eprintln!("--- coordinator log (last 80 lines):\n{}", tail(&self.coordinator_log(), 80));
+            eprintln!(
+                "--- coordinator log (last 80 lines):\n{}",
+                tail(&self.coordinator_log(), 80)
+            );
             for i in 0..self.workers.len() {
                 eprintln!("--- worker {i} log (last 30 lines):\n{}", tail(&self.worker_log(i), 30));
             }

@@ -91,7 +91,10 @@ fn http(port: u16, method: &str, path: &str, body: &[u8]) -> (u16, String) {
     s.write_all(body).unwrap();
     let mut out = Vec::new();
     if let Err(e) = s.read_to_end(&mut out) {
-        panic!("{method} {path}: reading the reply: {e}; got so far: {:?}", String::from_utf8_lossy(&out));
+        panic!(
+            "{method} {path}: reading the reply: {e}; got so far: {:?}",
+            String::from_utf8_lossy(&out)
+        );
     }
     let text = String::from_utf8_lossy(&out).into_owned();
     let status = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
