@@ -8,7 +8,8 @@
 //!
 //! Chunking: a chunk is a range of surface-point indices of one round. Every point draws from
 //! its own stream `(seed, stage, round, point)`, so results do not depend on the chunking;
-//! [`merge_round`] consumes candidates in point order.
+//! [`merge_round`] consumes candidates in point order; [`merge_chunk`] does the same for one
+//! chunk and returns what it kept (the chunk's compact stored form in the coordinator).
 
 use std::ops::Range;
 
@@ -178,6 +179,34 @@ pub fn merge_round(
     target: usize,
 ) -> usize {
     let before = kept.len();
+    prune(kept, candidates, settings, target, |_| {});
+    kept.len() - before
+}
+
+/// [`merge_round`] of one chunk: the same decisions, and returns the candidates it kept, in
+/// order. The merge is a sequential greedy loop, so merging the chunks of a round one after
+/// another in chunk order equals one [`merge_round`] over all of them; and merging only the
+/// returned candidates into the same pool keeps every one of them again (a rejected
+/// candidate never changed the pool), so they stand in for the whole chunk.
+pub fn merge_chunk(
+    kept: &mut Vec<Grasp>,
+    candidates: impl IntoIterator<Item = Candidate>,
+    settings: &Settings,
+    target: usize,
+) -> Vec<Candidate> {
+    let mut taken = Vec::new();
+    prune(kept, candidates, settings, target, |c| taken.push(c));
+    taken
+}
+
+/// The decision code of both merges: `on_keep` sees each candidate appended to `kept`.
+fn prune(
+    kept: &mut Vec<Grasp>,
+    candidates: impl IntoIterator<Item = Candidate>,
+    settings: &Settings,
+    target: usize,
+    mut on_keep: impl FnMut(Candidate),
+) {
     for c in candidates {
         if kept.len() >= target {
             break;
@@ -189,9 +218,9 @@ pub fn merge_round(
         });
         if far {
             kept.push(g);
+            on_keep(c);
         }
     }
-    kept.len() - before
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //!
 //! - [`prepare`]: one task per request: mass properties, hull, stable poses.
 //! - sampling: [`crate::sample::sample_chunk`] over ranges of surface points, merged in
-//!   point order by [`merge_sampling`].
+//!   point order by [`merge_sampling`] (or chunk by chunk, [`merge_sampling_chunk`]).
 //! - [`collide_chunk`]: gripper collision and crane grasps for a list of grasps.
 //! - [`crate::robust::robust_chunk`]: Monte-Carlo quality for a list of grasps.
 //! - [`assemble`]: rank, attach crane lists, build the [`crate::output::GraspSet`].
@@ -21,4 +21,4 @@ pub use assemble::{ALGORITHM_VERSION, assemble, params_hash};
 pub use collide_stage::{CollideResult, collide_chunk, select_free};
 pub use error::PlanError;
 pub use prepare::{PoseInfo, PrepareOutput, PreparedMesh, prepare};
-pub use sampling::{SamplingState, merge_sampling};
+pub use sampling::{SamplingState, merge_sampling, merge_sampling_chunk};
