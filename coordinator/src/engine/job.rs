@@ -1,6 +1,13 @@
 //! One job's pipeline as a state machine: which tasks exist, what each computes, and what
 //! follows when a stage's last result arrives. Results are merged in chunk order with the
 //! planner's own merge functions, so the grasp set is the one `plan --local` computes.
+//!
+//! Sample chunks are merged as they arrive: a chunk whose predecessors in its round are all
+//! merged is merged at once (and any waiting successors after it); an earlier one waits,
+//! raw. Each accepted result also says what to store for it ([`Stored`]): a merged chunk's
+//! kept candidates, which a replay re-merges to the same pool, so a job stores about its
+//! pool rather than every candidate sampled. The store is the engine's business, not this
+//! file's.
 
 use std::collections::BTreeMap;
 
@@ -8,7 +15,7 @@ use planner::grasp::Grasp;
 use planner::output::GraspSet;
 use planner::pipeline::local::Chunking;
 use planner::pipeline::{
-    CollideResult, PrepareOutput, SamplingState, assemble, merge_sampling, select_free,
+    CollideResult, PrepareOutput, SamplingState, assemble, merge_sampling_chunk, select_free,
 };
 use planner::robust::{RobustInput, RobustQuality};
 use planner::sample::Candidate;
@@ -29,7 +36,10 @@ pub(crate) struct Pipeline {
     chunking: Chunking,
     prep: Option<PrepareOutput>,
     sampling: SamplingState,
+    /// Chunks of the current round that arrived before a predecessor (raw, unmerged).
     round_chunks: BTreeMap<u32, Vec<Candidate>>,
+    /// The next chunk of the current round to merge (all before it are merged).
+    round_next: u32,
     round_total: u32,
     collide_items: Vec<Vec<(u32, Grasp)>>,
     collide_results: BTreeMap<u32, Vec<CollideResult>>,
@@ -39,6 +49,21 @@ pub(crate) struct Pipeline {
     noop_done: u32,
     /// Progress: stage -> (done, total).
     progress: BTreeMap<Stage, (u32, u32)>,
+}
+
+/// The stored form of a result: `(stage, chunk, output)`. It replaces whatever was stored
+/// for that task before.
+pub(crate) type Stored = (TaskStage, u32, TaskOutput);
+
+/// What an accepted result changed.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Accepted {
+    /// What the job needs next.
+    pub(crate) next: Next,
+    /// The stored form of every result whose stored form is now known or changed, in the
+    /// order to write them: a non-sample result as it is, a sample chunk merged now as its
+    /// kept candidates, a sample chunk that must wait for a predecessor raw.
+    pub(crate) persist: Vec<Stored>,
 }
 
 /// What the job needs next after a result.
@@ -60,6 +85,7 @@ impl Pipeline {
             prep: None,
             sampling: SamplingState::default(),
             round_chunks: BTreeMap::new(),
+            round_next: 0,
             round_total: 0,
             collide_items: Vec::new(),
             collide_results: BTreeMap::new(),
@@ -104,14 +130,33 @@ impl Pipeline {
         }
     }
 
-    /// Accepts the result of `(stage, chunk)` whose spec was `spec`; returns what follows.
+    /// Accepts the result of `(stage, chunk)` whose spec was `spec`; returns what follows
+    /// and what to store.
     pub(crate) fn accept(
         &mut self,
         stage: TaskStage,
         chunk: u32,
         spec: &TaskSpec,
         output: TaskOutput,
-    ) -> Result<Next, BadOutput> {
+    ) -> Result<Accepted, BadOutput> {
+        let itself = match &output {
+            TaskOutput::Sample(_) => None,
+            other => Some((stage, chunk, other.clone())),
+        };
+        let (next, mut persist) = self.apply(stage, chunk, spec, output)?;
+        persist.extend(itself);
+        Ok(Accepted { next, persist })
+    }
+
+    /// Applies a result: what follows, and the stored forms of sample chunks (`accept`
+    /// adds that of any other result, itself).
+    fn apply(
+        &mut self,
+        stage: TaskStage,
+        chunk: u32,
+        spec: &TaskSpec,
+        output: TaskOutput,
+    ) -> Result<(Next, Vec<Stored>), BadOutput> {
         let JobKind::Plan { mesh, params, .. } = &self.kind else {
             return match output {
                 TaskOutput::Noop => {
@@ -121,7 +166,9 @@ impl Pipeline {
                         JobKind::Noop { tasks } => tasks,
                         JobKind::Plan { .. } => 0,
                     };
-                    Ok(if self.noop_done >= total { Next::Finished(None) } else { Next::Wait })
+                    let next =
+                        if self.noop_done >= total { Next::Finished(None) } else { Next::Wait };
+                    Ok((next, Vec::new()))
                 }
                 _ => Err(BadOutput("a no-op task returned a planning result".into())),
             };
@@ -132,32 +179,26 @@ impl Pipeline {
             (TaskStage::Prepare, TaskOutput::Prepare(prep)) => {
                 self.bump(stage);
                 self.prep = Some(prep);
-                Ok(Next::Tasks(self.sample_round(0)))
+                Ok((Next::Tasks(self.sample_round(0)), Vec::new()))
             }
             (TaskStage::Sample(round), TaskOutput::Sample(cands)) => {
-                let TaskSpec::Sample { start, end, .. } = spec else {
-                    return Err(BadOutput("sample result for a non-sample task".into()));
-                };
-                if round != self.sampling.rounds {
-                    return Err(BadOutput(format!(
-                        "result of sampling round {round} while round {} runs",
-                        self.sampling.rounds
-                    )));
-                }
-                if cands.iter().any(|c| c.round != round || c.point < *start || c.point >= *end) {
-                    return Err(BadOutput("sample result outside its point range".into()));
-                }
+                self.check_sample(round, chunk, spec, &cands)?;
                 self.bump(stage);
+                if chunk != self.round_next {
+                    let raw = vec![(stage, chunk, TaskOutput::Sample(cands.clone()))];
+                    self.round_chunks.insert(chunk, cands);
+                    return Ok((Next::Wait, raw));
+                }
                 self.round_chunks.insert(chunk, cands);
-                if (self.round_chunks.len() as u32) < self.round_total {
-                    return Ok(Next::Wait);
+                let kept = self.merge_ready(round, &params, &settings);
+                if self.round_next < self.round_total {
+                    return Ok((Next::Wait, kept));
                 }
-                let chunks = std::mem::take(&mut self.round_chunks);
-                merge_sampling(&mut self.sampling, chunks.into_values(), &params, &settings);
+                self.sampling.end_round();
                 if self.sampling.wants_round(&params, &settings) {
-                    return Ok(Next::Tasks(self.sample_round(self.sampling.rounds)));
+                    return Ok((Next::Tasks(self.sample_round(self.sampling.rounds)), kept));
                 }
-                Ok(self.collide_tasks())
+                Ok((self.collide_tasks(), kept))
             }
             (TaskStage::Collide, TaskOutput::Collide(results)) => {
                 let items = self
@@ -172,9 +213,9 @@ impl Pipeline {
                 self.bump(stage);
                 self.collide_results.insert(chunk, results);
                 if self.collide_results.len() < self.collide_items.len() {
-                    return Ok(Next::Wait);
+                    return Ok((Next::Wait, Vec::new()));
                 }
-                Ok(self.robust_tasks())
+                Ok((self.robust_tasks(), Vec::new()))
             }
             (TaskStage::Robust, TaskOutput::Robust(q)) => {
                 let inputs = self
@@ -187,12 +228,58 @@ impl Pipeline {
                 self.bump(stage);
                 self.robust_results.insert(chunk, q);
                 if self.robust_results.len() < self.robust_inputs.len() {
-                    return Ok(Next::Wait);
+                    return Ok((Next::Wait, Vec::new()));
                 }
-                Ok(self.finish(&mesh, &params))
+                Ok((self.finish(&mesh, &params), Vec::new()))
             }
             (s, _) => Err(BadOutput(format!("result type does not match the {s} stage"))),
         }
+    }
+
+    /// Validates a sample chunk's result against its task and the current round.
+    fn check_sample(
+        &self,
+        round: u32,
+        chunk: u32,
+        spec: &TaskSpec,
+        cands: &[Candidate],
+    ) -> Result<(), BadOutput> {
+        let TaskSpec::Sample { start, end, .. } = spec else {
+            return Err(BadOutput("sample result for a non-sample task".into()));
+        };
+        if round != self.sampling.rounds {
+            return Err(BadOutput(format!(
+                "result of sampling round {round} while round {} runs",
+                self.sampling.rounds
+            )));
+        }
+        if chunk >= self.round_total
+            || chunk < self.round_next
+            || self.round_chunks.contains_key(&chunk)
+        {
+            return Err(BadOutput(format!("sample chunk {chunk} of round {round} is already in")));
+        }
+        if cands.iter().any(|c| c.round != round || c.point < *start || c.point >= *end) {
+            return Err(BadOutput("sample result outside its point range".into()));
+        }
+        Ok(())
+    }
+
+    /// Merges the waiting chunks of `round` that now follow the merged ones, in chunk
+    /// order; returns their stored forms (their kept candidates).
+    fn merge_ready(
+        &mut self,
+        round: u32,
+        params: &planner::params::PlanParams,
+        settings: &planner::params::Settings,
+    ) -> Vec<Stored> {
+        let mut stored = Vec::new();
+        while let Some(chunk) = self.round_chunks.remove(&self.round_next) {
+            let kept = merge_sampling_chunk(&mut self.sampling, chunk, params, settings);
+            stored.push((TaskStage::Sample(round), self.round_next, TaskOutput::Sample(kept)));
+            self.round_next += 1;
+        }
+        stored
     }
 
     fn sample_round(&mut self, round: u32) -> Vec<(TaskStage, u32, TaskSpec)> {
@@ -201,6 +288,8 @@ impl Pipeline {
         let size = self.chunking.points_per_chunk.max(1) as u64;
         let chunks = n.div_ceil(size);
         self.round_total = chunks as u32;
+        self.round_next = 0;
+        self.round_chunks.clear();
         let e = self.progress.entry(Stage::Sample).or_insert((0, 0));
         e.1 += chunks as u32;
         (0..chunks)

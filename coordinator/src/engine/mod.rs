@@ -10,6 +10,11 @@
 //! retried with exponential backoff up to `max_attempts`; a non-retryable failure fails the
 //! job at once.
 //!
+//! Stored results: every accepted result is persisted in the form its job's pipeline
+//! reports (`job::Stored`: a merged sample chunk only as its kept candidates), before any
+//! command that follows from it, since persisting a finished job's grasp set deletes its
+//! results. A restart replays them (`on_recover`) in key order.
+//!
 //! Bounded state: at most `max_active_jobs` jobs queued or running; finished jobs leave the
 //! engine after `finished_retention_ms` or beyond `max_finished_jobs` (their records stay in
 //! the store); leases are indexed per worker; parked claims and remembered workers are
@@ -362,6 +367,7 @@ impl Engine {
         }
         self.insert_job(now, record);
         results.sort_by_key(|a| key(&a.0));
+        let stored: BTreeMap<TaskId, TaskOutput> = results.iter().cloned().collect();
         let before = self.out.len();
         for (task, output) in results {
             let exists = self.task(&task).is_some_and(|t| t.state != TaskState::Done);
@@ -369,11 +375,16 @@ impl Engine {
                 let _ = self.accept_output(now, &task, output);
             }
         }
-        // Replayed results are already durable; keep only what finishing the job produced.
+        // Replayed results are already durable: keep what finishing the job produced and the
+        // stored forms that replay changed (raw chunks merged now, compacted).
         let cmds: Vec<Command> = self
             .out
             .drain(before..)
-            .filter(|c| !matches!(c, Command::Publish { event: JobEvent::Progress(_), .. }))
+            .filter(|c| match c {
+                Command::Publish { event: JobEvent::Progress(_), .. } => false,
+                Command::PersistResult { task, output } => stored.get(task) != Some(output),
+                _ => true,
+            })
             .collect();
         self.out.extend(cmds);
     }
@@ -642,12 +653,11 @@ impl Engine {
             TaskOutcome::Failed { retryable, message } => {
                 self.fail_attempt(now, &req.task, message, retryable);
             }
-            TaskOutcome::Done(output) => match self.accept_output(now, &req.task, output.clone()) {
+            TaskOutcome::Done(output) => match self.accept_output(now, &req.task, output) {
                 Ok(()) => {
                     if let Some(e) = self.task_mut(&req.task) {
                         e.done_attempt = Some(req.attempt);
                     }
-                    self.out.push(Command::PersistResult { task: req.task, output });
                 }
                 Err(why) => self.fail_attempt(now, &req.task, why, true),
             },
@@ -655,19 +665,25 @@ impl Engine {
         CompleteReply::Accepted
     }
 
-    /// Applies a result to the job; on success the task is Done and any follow-up tasks or
-    /// the final grasp set are produced.
+    /// Applies a result to the job; on success the task is Done, the stored forms the
+    /// pipeline reports are persisted, and then any follow-up tasks or the final grasp set
+    /// are produced (after: persisting the set deletes the job's results).
     fn accept_output(&mut self, now: u64, task: &TaskId, output: TaskOutput) -> Result<(), String> {
         let Some(job) = self.jobs.get_mut(&task.job) else { return Err("unknown job".into()) };
         let Some(entry) = job.tasks.get(&key(task)) else { return Err("unknown task".into()) };
         let spec = entry.spec.clone();
-        let next = job.pipeline.accept(task.stage, task.chunk, &spec, output).map_err(|e| e.0)?;
+        let accepted =
+            job.pipeline.accept(task.stage, task.chunk, &spec, output).map_err(|e| e.0)?;
         job.stage_done.insert(Stage::of(task.stage), now);
         let progress = job.pipeline.progress();
         self.unlease(task, TaskState::Done);
+        for (stage, chunk, output) in accepted.persist {
+            let task = TaskId { job: task.job.clone(), stage, chunk };
+            self.out.push(Command::PersistResult { task, output });
+        }
         self.out
             .push(Command::Publish { job: task.job.clone(), event: JobEvent::Progress(progress) });
-        match next {
+        match accepted.next {
             Next::Wait => {}
             Next::Tasks(t) => self.add_tasks(&task.job, t),
             Next::Finished(set) => self.finish_job(now, &task.job, set),

@@ -353,14 +353,7 @@ fn a_restarted_engine_resumes_from_persisted_results() {
     if let Some(l) = h.claim("w", 1).pop() {
         in_flight = Some(l);
     }
-    let results: Vec<_> = h
-        .commands
-        .iter()
-        .filter_map(|c| match c {
-            Command::PersistResult { task, output } => Some((task.clone(), output.clone())),
-            _ => None,
-        })
-        .collect();
+    let results: Vec<_> = stored_now(&h.commands).into_iter().collect();
     assert!(!results.is_empty());
     let rec = record("j", &m, &p);
     let mut h2 = Harness::new(2);
@@ -598,5 +591,181 @@ fn a_recovered_finished_job_reports_its_recorded_progress() {
             assert_eq!(s.progress, before, "a restarted coordinator's progress of a done job");
         }
         other => panic!("{other:?}"),
+    }
+}
+
+/// The latest `PersistResult` per task, as a store holds them just before the job's grasp
+/// set (which deletes them) is written: the peak of what a job stores.
+fn peak_stored(commands: &[Command]) -> BTreeMap<TaskId, TaskOutput> {
+    let mut out = BTreeMap::new();
+    for c in commands {
+        if let Command::PersistResult { task, output } = c {
+            out.insert(task.clone(), output.clone());
+        }
+    }
+    out
+}
+
+/// What a store holds after `commands` ran in order, as the actor executes them.
+fn stored_now(commands: &[Command]) -> BTreeMap<TaskId, TaskOutput> {
+    let mut out = BTreeMap::new();
+    for c in commands {
+        match c {
+            Command::PersistResult { task, output } => {
+                out.insert(task.clone(), output.clone());
+            }
+            Command::PersistGraspSet { job, .. } => out.retain(|t: &TaskId, _| &t.job != job),
+            _ => {}
+        }
+    }
+    out
+}
+
+fn encoded_bytes(results: &BTreeMap<TaskId, TaskOutput>) -> usize {
+    results.values().map(|o| protocol::encode(o).len()).sum()
+}
+
+/// Task outputs computed once per spec (the restart test replays the same tasks often).
+#[derive(Default)]
+struct Outputs(BTreeMap<Vec<u8>, TaskOutcome>);
+
+impl Outputs {
+    fn get(&mut self, mesh: &PreparedMesh, lease: &Lease) -> TaskOutcome {
+        let key = protocol::encode(&lease.spec);
+        self.0.entry(key).or_insert_with(|| compute(mesh, lease)).clone()
+    }
+}
+
+/// A seeded Fisher-Yates shuffle (xorshift; the engine's tests need no rand crate).
+fn shuffle<T>(items: &mut [T], state: &mut u64) {
+    for i in (1..items.len()).rev() {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        items.swap(i, (*state % (i as u64 + 1)) as usize);
+    }
+}
+
+/// Runs the job with every ready task leased at once and the results delivered in a
+/// shuffled order (so sample chunks arrive out of order), stopping after `limit` results.
+/// Returns how many were delivered.
+fn drive_shuffled(
+    h: &mut Harness,
+    mesh: &PreparedMesh,
+    outputs: &mut Outputs,
+    seed: u64,
+    limit: usize,
+) -> usize {
+    let mut state = seed | 1;
+    let mut n = 0;
+    loop {
+        let mut leases = h.claim("w", 64);
+        if leases.is_empty() {
+            return n;
+        }
+        shuffle(&mut leases, &mut state);
+        for l in &leases {
+            if n == limit {
+                return n;
+            }
+            assert_eq!(h.complete("w", l, outputs.get(mesh, l)), CompleteReply::Accepted);
+            n += 1;
+        }
+    }
+}
+
+/// Small sample chunks, so that a round has several to reorder.
+fn fine() -> Chunking {
+    Chunking { points_per_chunk: 700, collide_per_chunk: 8, robust_per_chunk: 4 }
+}
+
+// Issue 7: a job stores about its pool, not every candidate sampled. Before, the 12-grasp
+// box stored 1,190,499 bytes at its peak (chunks of 1000 points); see ARCHITECTURE.md.
+#[test]
+fn the_stored_results_of_a_job_are_small() {
+    let m = mesh();
+    let p = params();
+    for chunking in [cfg().chunking, Chunking::default(), fine()] {
+        let mut h = Harness::new(1);
+        h.engine.cfg.chunking = chunking;
+        h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+        drive(&mut h, &m, "w");
+        let peak = peak_stored(&h.commands);
+        let bytes = encoded_bytes(&peak);
+        eprintln!("{chunking:?}: {} results stored, {bytes} bytes at the peak", peak.len());
+        assert!(bytes < 64 * 1024, "{chunking:?}: {bytes} bytes stored");
+        assert!(stored_now(&h.commands).is_empty(), "results left after the job finished");
+    }
+}
+
+// Issue 7: the last result of a job used to be persisted after its grasp set, whose
+// persistence deletes the job's results, so it stayed in the store forever.
+#[test]
+fn every_result_of_a_job_is_persisted_before_its_grasp_set() {
+    let m = mesh();
+    let p = params();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    drive(&mut h, &m, "w");
+    let set = h.commands.iter().position(|c| matches!(c, Command::PersistGraspSet { .. })).unwrap();
+    let last = h.commands.iter().rposition(|c| matches!(c, Command::PersistResult { .. }));
+    assert!(last.is_some_and(|r| r < set), "a result persisted after the grasp set");
+}
+
+#[test]
+fn sample_chunks_out_of_order_give_the_local_plan() {
+    let m = mesh();
+    let p = params();
+    let want = without_timings(local(&m, &p));
+    let mut outputs = Outputs::default();
+    for seed in [1, 2, 3] {
+        let mut h = Harness::new(1);
+        h.engine.cfg.chunking = fine();
+        h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+        drive_shuffled(&mut h, &m, &mut outputs, seed, usize::MAX);
+        let set = h.finished_set().expect("no grasp set");
+        assert_eq!(without_timings(set), want, "seed {seed}");
+        // Some chunk waited (stored raw, then overwritten by its kept candidates).
+        let results = h.commands.iter().filter(|c| matches!(c, Command::PersistResult { .. }));
+        assert!(results.count() > peak_stored(&h.commands).len(), "seed {seed}: none waited");
+    }
+}
+
+#[test]
+fn a_restart_after_any_result_replays_the_compact_results_to_the_local_plan() {
+    let m = mesh();
+    let p = params();
+    let want = without_timings(local(&m, &p));
+    let mut outputs = Outputs::default();
+    let total = {
+        let mut h = Harness::new(1);
+        h.engine.cfg.chunking = fine();
+        h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+        drive_shuffled(&mut h, &m, &mut outputs, 7, usize::MAX)
+    };
+    for k in 1..=total {
+        let mut h = Harness::new(1);
+        h.engine.cfg.chunking = fine();
+        h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+        drive_shuffled(&mut h, &m, &mut outputs, 7, k);
+        let stored = stored_now(&h.commands);
+        if k == total {
+            assert!(stored.is_empty() && h.finished_set().is_some());
+            continue;
+        }
+        let results: Vec<_> = stored.clone().into_iter().collect();
+        let mut h2 = Harness::new(2);
+        h2.engine.cfg.chunking = fine();
+        h2.send(|_| Event::Recover { record: record("j", &m, &p), results });
+        // Replay re-persists only the stored forms it changed.
+        for c in &h2.commands {
+            if let Command::PersistResult { task, output } = c {
+                assert_ne!(stored.get(task), Some(output), "k {k}: {task} re-persisted as is");
+            }
+        }
+        drive_shuffled(&mut h2, &m, &mut outputs, 11 + k as u64, usize::MAX);
+        let set = h2.finished_set().unwrap_or_else(|| panic!("k {k}: no grasp set"));
+        assert_eq!(without_timings(set), want, "restart after {k} of {total} results");
+        assert!(stored_now(&h2.commands).is_empty(), "k {k}: results left");
     }
 }
