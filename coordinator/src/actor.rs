@@ -344,7 +344,14 @@ impl Actor {
             let r = match c {
                 Command::PersistJob(rec) => {
                     dirty = true;
-                    self.store.put_job(&rec)
+                    // A job that ended (done, failed, cancelled) needs its results no more.
+                    self.store.put_job(&rec).and_then(|()| {
+                        if rec.state.is_terminal() {
+                            self.store.delete_results_of(&rec.id)
+                        } else {
+                            Ok(())
+                        }
+                    })
                 }
                 Command::PersistResult { task, output } => {
                     dirty = true;
@@ -623,8 +630,7 @@ fn persist_set(
         .unwrap_or(0);
     match (set.mesh.hash.parse(), protocol::ParamsHash::new(set.params_hash.clone())) {
         (Ok(mesh), Ok(ph)) => {
-            store.put_grasp_set(&mesh, &ph, job, created, &encode(&GraspsReply::Set(set)))?;
-            store.delete_results_of(job)
+            store.put_grasp_set(&mesh, &ph, job, created, &encode(&GraspsReply::Set(set)))
         }
         _ => {
             tracing::error!(job = %job, "grasp set with malformed hashes");
@@ -958,6 +964,35 @@ mod tests {
         let stored = rig.flaky.inner.get_job(&job).unwrap().unwrap();
         assert_eq!(stored.state, JobState::Done, "done in memory but not on disk");
         assert!(rig.published().iter().any(|(_, e)| matches!(e, JobEvent::Done { .. })));
+    }
+
+    /// Every job that ends leaves no task results in the store (a no-op job has no grasp set
+    /// whose write used to drop them, and a cancelled one neither).
+    #[tokio::test(flavor = "multi_thread")]
+    async fn ended_jobs_leave_no_task_results_behind() {
+        let rig = Rig::new();
+        let done = rig.submit_until_accepted(noop_job("done", 3)).await;
+        let cancelled = rig.submit_until_accepted(noop_job("cancelled", 3)).await;
+        let leases = rig.engine.claim(worker(), 4, 4, 0).await.unwrap().leases;
+        assert_eq!(leases.len(), 4, "{leases:?}");
+        for l in &leases {
+            let req = CompleteRequest {
+                worker: worker(),
+                task: l.task.clone(),
+                attempt: l.attempt,
+                outcome: TaskOutcome::Done(TaskOutput::Noop),
+            };
+            assert_eq!(rig.engine.complete(req).await.unwrap(), CompleteReply::Accepted);
+        }
+        assert!(!rig.flaky.inner.results_of(&cancelled).unwrap().is_empty(), "no result stored");
+        rig.engine.cancel(cancelled.clone()).await.unwrap();
+        match rig.engine.status(done.clone()).await.unwrap() {
+            StatusReply::Status(s) => assert_eq!(s.state, JobState::Done, "{s:?}"),
+            other => panic!("{other:?}"),
+        }
+        for job in [&done, &cancelled] {
+            assert_eq!(rig.flaky.inner.results_of(job).unwrap(), Vec::new(), "{job} kept results");
+        }
     }
 
     #[tokio::test(flavor = "multi_thread")]

@@ -232,7 +232,7 @@ pub enum Command {
         /// The answer.
         reply: Reply,
     },
-    /// Write a job record.
+    /// Write a job record; a job that ended also drops its task results.
     PersistJob(JobRecord),
     /// Write a task result.
     PersistResult {
@@ -241,7 +241,7 @@ pub enum Command {
         /// Its output.
         output: TaskOutput,
     },
-    /// Write a finished grasp set and drop the job's task results.
+    /// Write a finished grasp set (the job's terminal record follows and drops its results).
     PersistGraspSet {
         /// The job.
         job: JobId,
