@@ -319,9 +319,11 @@ impl Cluster {
     }
 }
 
-/// The last `lines` lines of `text`.
+/// The last `lines` lines of `text`, leaving out the lines a fault repeats every few
+/// milliseconds (refused requests, retried results).
 fn tail(text: &str, lines: usize) -> String {
-    let all: Vec<&str> = text.lines().collect();
+    let repeated = ["HTTP request failed", "on_failure", "result not acknowledged"];
+    let all: Vec<&str> = text.lines().filter(|l| !repeated.iter().any(|r| l.contains(r))).collect();
     all[all.len().saturating_sub(lines)..].join("\n")
 }
 
