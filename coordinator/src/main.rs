@@ -104,21 +104,6 @@ fn http_config(args: &Args) -> anyhow::Result<Option<(HttpConfig, bool)>> {
     Ok(Some((cfg, explicit)))
 }
 
-async fn shutdown_signal() {
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term => {}
-    }
-}
-
 async fn run(args: Args) -> anyhow::Result<()> {
     let keys = args.zenoh.keys();
     if args.workers > 0 && args.worker_threads.saturating_mul(args.workers as usize) > MAX_THREADS {
@@ -165,13 +150,14 @@ async fn run(args: Args) -> anyhow::Result<()> {
         worker_slots: args.worker_slots,
         worker_threads: args.worker_threads,
     };
-    coordinator::run(session.clone(), cfg, http.map(|(h, _)| h), shutdown_signal()).await?;
+    coordinator::run(session.clone(), cfg, http.map(|(h, _)| h), protocol::cli::shutdown_signal())
+        .await?;
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args: Args = protocol::cli::parse_args();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))

@@ -45,22 +45,29 @@ pub enum RunError {
     /// The database could not be opened (full disk, permissions, held by another process,
     /// unusable directory) or read back.
     #[error("cannot start: {0}")]
-    Store(#[from] crate::store::StoreError),
+    Store(crate::store::StoreError),
     /// zenoh refused a declaration.
     #[error(transparent)]
     Zenoh(#[from] serve::ZenohError),
     /// The HTTP listener could not be bound.
-    #[error("cannot listen for HTTP on {addr}: {source}")]
+    #[error("cannot listen for HTTP on {addr}: {cause}")]
     Bind {
         /// The address.
         addr: std::net::SocketAddr,
         /// Why.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A blocking task panicked.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+// Not `#[from]`: that would make the store error the source too, and `{:#}` would print
+// its message twice ("cannot start: no space left ...: no space left ...").
+impl From<crate::store::StoreError> for RunError {
+    fn from(e: crate::store::StoreError) -> Self {
+        RunError::Store(e)
+    }
 }
 
 /// A started coordinator: queryables declared, engine thread and in-process workers running.
@@ -86,14 +93,14 @@ pub async fn run(
         Some(h) => Some(
             tokio::net::TcpListener::bind(h.addr)
                 .await
-                .map_err(|e| RunError::Bind { addr: h.addr, source: e })?,
+                .map_err(|e| RunError::Bind { addr: h.addr, cause: e })?,
         ),
         None => None,
     };
     let coordinator = Coordinator::start(session, cfg).await?;
     let server = match (http, listener) {
         (Some(h), Some(l)) => {
-            let local = l.local_addr().map_err(|e| RunError::Bind { addr: h.addr, source: e })?;
+            let local = l.local_addr().map_err(|e| RunError::Bind { addr: h.addr, cause: e })?;
             if crate::http::viewer_embedded() {
                 tracing::info!("web viewer at http://{local}/");
             } else {

@@ -2,7 +2,9 @@
 //! the cluster ([`ZenohArgs`]: `--connect`, `--zenoh-config`, `--prefix`, `--tls-ca`,
 //! `--tls-cert`, `--tls-key`), the coordinator's `--listen` ([`ListenArgs`]), and the
 //! range-checked parsers of the thread and slot counts. Out-of-range values are refused by
-//! clap with the flag's name (exit 2), never clamped.
+//! clap with the flag's name (exit 2), never clamped. Also what every binary's `main` does
+//! the same way: [`parse_args`] (clap's errors with every line cut to a readable length, so
+//! a megabyte-long argument is not echoed back) and [`shutdown_signal`] (Ctrl-C or SIGTERM).
 
 use std::path::PathBuf;
 
@@ -116,6 +118,63 @@ pub fn slots_parser() -> impl TypedValueParser<Value = u32> {
     u32_in(1, MAX_SLOTS)
 }
 
+/// The longest line of a command-line error that is printed whole (characters).
+const ERROR_LINE_MAX: usize = 240;
+
+/// Parses the process's arguments into `T`, or prints clap's message and exits (0 for
+/// `--help` and `--version`, 2 for an error) with every line longer than 240 characters cut,
+/// since clap quotes the offending argument whole.
+pub fn parse_args<T: clap::Parser>() -> T {
+    match T::try_parse() {
+        Ok(t) => t,
+        Err(e) => {
+            let text = e.render().to_string();
+            let text = cut_lines(&text, ERROR_LINE_MAX);
+            if e.use_stderr() {
+                eprint!("{text}");
+            } else {
+                print!("{text}");
+            }
+            std::process::exit(e.exit_code());
+        }
+    }
+}
+
+/// `text` with every line longer than `max` characters cut to `max` and marked.
+fn cut_lines(text: &str, max: usize) -> String {
+    let mut out = String::with_capacity(text.len().min(64 << 10));
+    for line in text.split_inclusive('\n') {
+        let body = line.trim_end_matches('\n');
+        let n = body.chars().count();
+        if n > max {
+            out.extend(body.chars().take(max));
+            out.push_str(&format!("... ({} more characters)", n - max));
+            if line.ends_with('\n') {
+                out.push('\n');
+            }
+        } else {
+            out.push_str(line);
+        }
+    }
+    out
+}
+
+/// Resolves on Ctrl-C or SIGTERM (what a terminal and a service manager send).
+pub async fn shutdown_signal() {
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term => {}
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use clap::{CommandFactory, Parser};
@@ -156,5 +215,15 @@ mod tests {
         assert!(err(&["--tls-cert", "c.pem"]).contains("--tls-key"));
         assert!(err(&["--listen", "tcp/a:1", "--connect", "tcp/b:1"]).contains("--connect"));
         assert_eq!(T::try_parse_from(["t", "--threads", "512"]).unwrap().threads, 512);
+    }
+
+    #[test]
+    fn a_huge_argument_is_not_echoed_whole() {
+        let huge = "x".repeat(1 << 20);
+        let e = T::try_parse_from(["prog", "--bogus", &huge]).unwrap_err();
+        let text = cut_lines(&e.render().to_string(), ERROR_LINE_MAX);
+        assert!(text.len() < 4096, "{} bytes", text.len());
+        assert!(text.contains("more characters"), "{text}");
+        assert_eq!(cut_lines("short\nlines\n", 10), "short\nlines\n");
     }
 }

@@ -435,6 +435,8 @@ fn a_restart_on_a_full_disk_keeps_the_database_and_comes_back_when_space_returns
     assert_eq!(o.code(), 2, "started on a full disk: {}", o.stderr);
     assert!(o.stderr.contains("no space left"), "cause not named: {}", o.stderr);
     assert!(o.stderr.contains(&c.db.display().to_string()), "path not named: {}", o.stderr);
+    let last = o.stderr.lines().last().unwrap_or("");
+    assert_eq!(last.matches("no space left").count(), 1, "the reason twice: {last}");
     assert!(corrupt_copies(&c.db).is_empty(), "the intact database was quarantined");
 
     fs.free();

@@ -96,21 +96,6 @@ fn faults_from_env() -> Faults {
     }
 }
 
-async fn shutdown_signal() {
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term => {}
-    }
-}
-
 async fn run(args: Args) -> anyhow::Result<()> {
     let id = WorkerId::new(args.id.clone().unwrap_or_else(default_id)).context("invalid --id")?;
     let timeouts = args.timeouts()?;
@@ -129,13 +114,13 @@ async fn run(args: Args) -> anyhow::Result<()> {
         timeouts,
         faults: faults_from_env(),
     };
-    worker::run(session.clone(), cfg, shutdown_signal()).await?;
+    worker::run(session.clone(), cfg, protocol::cli::shutdown_signal()).await?;
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args: Args = protocol::cli::parse_args();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))

@@ -6,6 +6,7 @@
 //! Markdown table on stdout and CSV in `--csv`. Also the 20k-face icosphere (the paper's
 //! sphere anomaly) in both profiles. Meshes absent from `../shared` are skipped with a note.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -118,7 +119,7 @@ fn time_plan(
 }
 
 fn main() -> Result<()> {
-    let args = Args::parse();
+    let args: Args = protocol::cli::parse_args();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let profile = match args.profile.as_str() {
         "dnaas" => Profile::Dnaas,
@@ -187,10 +188,15 @@ fn main() -> Result<()> {
         "load + plan ms",
     ];
     let header = HEADER;
-    println!("| {} |", header.join(" | "));
-    println!("|---|---|{}", "---:|".repeat(header.len() - 2));
+    let mut table = format!("| {} |\n", header.join(" | "));
+    table += &format!("|---|---|{}\n", "---:|".repeat(header.len() - 2));
     for r in &rows {
-        println!("| {} |", r.cells(1).join(" | "));
+        table += &format!("| {} |\n", r.cells(1).join(" | "));
+    }
+    // `dnaas-bench | head -3`: a reader that is gone ends the output quietly.
+    match std::io::stdout().lock().write_all(table.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(()),
+        other => other.context("cannot write to stdout")?,
     }
     if let Some(csv) = &args.csv {
         let names: Vec<String> =

@@ -66,19 +66,14 @@ async fn run(args: Args) -> anyhow::Result<()> {
     let session = zenoh::open(c).await.map_err(|e| anyhow!("cannot start the router: {e}"))?;
     tracing::info!(zid = %session.zid(), %listen, %acl, "router up");
     eprintln!("dnaas-router: routing on {listen} (access control enabled: {acl})");
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .context("cannot watch SIGTERM")?;
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
+    protocol::cli::shutdown_signal().await;
     tracing::info!("router stopping");
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args: Args = protocol::cli::parse_args();
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(
