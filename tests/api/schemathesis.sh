@@ -32,7 +32,7 @@ pid=""
 cleanup() {
   if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then
     kill "$pid" 2>/dev/null || true
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done  # // ok: poll interval
     kill -9 "$pid" 2>/dev/null || true
   fi
   rm -rf "$work"
@@ -59,7 +59,7 @@ for i in $(seq 300); do
     cat "$log" >&2
     exit 1
   fi
-  sleep 0.1
+  sleep 0.1  # // ok: poll interval
 done
 echo "== coordinator answers at $url"
 

@@ -92,7 +92,7 @@ pub fn wait_output(mut child: Child, timeout: Duration, what: &str) -> Output {
             }
             panic!("{what} did not finish within {timeout:?}; stderr:\n{stderr}");
         }
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(20)); // ok: poll interval
     }
 }
 
@@ -221,7 +221,7 @@ impl Cluster {
             if self.client(&["list"], Duration::from_secs(10)).code() == 0 {
                 return;
             }
-            std::thread::sleep(Duration::from_millis(100));
+            std::thread::sleep(Duration::from_millis(100)); // ok: poll interval
         }
         panic!("coordinator not ready after 30 s; log:\n{}", self.coordinator_log());
     }
@@ -291,7 +291,7 @@ impl Cluster {
                 "worker {i} never logged {needle:?}:\n{}",
                 self.worker_log(i)
             );
-            std::thread::sleep(Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(20)); // ok: poll interval
         }
     }
 

@@ -192,7 +192,7 @@ fn wait_done(port: u16, job: &str) {
             }
         }
         assert!(Instant::now() < deadline, "job {job} did not finish: {st} {body}");
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(100)); // ok: poll interval
     }
 }
 
@@ -353,7 +353,7 @@ fn a_full_disk_is_refused_clearly_nothing_undurable_is_acknowledged_and_it_recov
             break json(&body)["job_id"].as_str().unwrap().to_string();
         }
         assert!(Instant::now() < deadline, "no recovery after space returned: {st} {body}");
-        std::thread::sleep(Duration::from_millis(200));
+        std::thread::sleep(Duration::from_millis(200)); // ok: poll interval
     };
     acked.push(job);
     for job in &acked {
@@ -607,7 +607,7 @@ fn only_a_really_corrupt_database_is_moved_aside_and_the_log_says_how_to_restore
                 panic!("{name}: the coordinator exited with {st}:\n{text}");
             }
             assert!(Instant::now() < deadline, "{name}: not ready:\n{text}");
-            std::thread::sleep(Duration::from_millis(100));
+            std::thread::sleep(Duration::from_millis(100)); // ok: poll interval
         };
         assert!(started);
         let _ = child.kill();
@@ -635,7 +635,7 @@ fn signal_term_and_wait(c: &mut Cluster) {
         let deadline = Instant::now() + Duration::from_secs(30);
         while ch.try_wait().unwrap().is_none() {
             assert!(Instant::now() < deadline, "the coordinator did not stop on SIGTERM");
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(Duration::from_millis(50)); // ok: poll interval
         }
     }
 }
@@ -696,7 +696,7 @@ fn memory_levels_off_over_10k_jobs() {
                             last = Some(job);
                         }
                         Ok(SubmitReply::Refused(_)) => {
-                            tokio::time::sleep(Duration::from_millis(20)).await
+                            tokio::time::sleep(Duration::from_millis(20)).await // ok: poll interval
                         }
                         other => panic!("{other:?}"),
                     }
@@ -709,7 +709,7 @@ fn memory_levels_off_over_10k_jobs() {
                 if matches!(r, StatusReply::Status(s) if s.state == JobState::Done) {
                     break;
                 }
-                tokio::time::sleep(Duration::from_millis(50)).await;
+                tokio::time::sleep(Duration::from_millis(50)).await; // ok: poll interval
             }
             let mib = rss_kib(pid) / 1024;
             println!(

@@ -81,7 +81,7 @@ async fn wait_done(
             StatusReply::Status(st) if st.state.is_terminal() => {
                 bail!("job ended {:?}: {:?}", st.state, st.error)
             }
-            StatusReply::Status(_) => tokio::time::sleep(Duration::from_millis(5)).await,
+            StatusReply::Status(_) => tokio::time::sleep(Duration::from_millis(5)).await, // ok: poll interval
             StatusReply::Refused(r) => bail!("status refused: {}", r.message),
         }
     }

@@ -175,7 +175,7 @@ fn a_worker_stopped_past_its_lease_has_its_late_result_rejected() {
             "the paused worker's late result was not rejected:\n{}",
             c.worker_log(paused)
         );
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(100)); // ok: poll interval
     }
     assert_same(&c, "5", "s.json");
 }
@@ -206,7 +206,7 @@ fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
             break;
         }
         assert!(Instant::now() < deadline, "no progress: {}", s.stdout);
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(50)); // ok: poll interval
     }
     c.kill_coordinator();
     c.restart_coordinator();
@@ -222,7 +222,7 @@ fn a_coordinator_killed_mid_job_resumes_it_after_restart() {
             }
         }
         assert!(Instant::now() < deadline, "the job did not finish after the restart");
-        std::thread::sleep(Duration::from_millis(300));
+        std::thread::sleep(Duration::from_millis(300)); // ok: poll interval
     }
     let out = c.path("r.json");
     let o = c.client(&["grasps", "--job", &job, "--out", out.to_str().unwrap()], T);
@@ -347,7 +347,7 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
         let deadline = Instant::now() + T;
         while !burst.iter().any(|job| c.client(&["status", job], T).stdout.contains("\"done\"")) {
             assert!(Instant::now() < deadline, "no job of burst {round} finished");
-            std::thread::sleep(Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(20)); // ok: poll interval
         }
         for job in &accepted {
             let s = c.client(&["status", job], Duration::from_secs(20));
@@ -381,7 +381,7 @@ fn kill_9_of_the_coordinator_during_writes_never_loses_an_acknowledged_grasp_set
             }
             assert!(!s.stdout.contains("\"failed\""), "{}", s.stdout);
             assert!(Instant::now() < deadline, "job {job} never finished");
-            std::thread::sleep(Duration::from_millis(300));
+            std::thread::sleep(Duration::from_millis(300)); // ok: poll interval
         }
     }
 }

@@ -518,7 +518,7 @@ fn readme_scaling_out_installs_the_three_binaries_and_its_commands_run_as_writte
             "the coordinator never answered: {}",
             o.stderr
         );
-        std::thread::sleep(std::time::Duration::from_millis(200));
+        std::thread::sleep(std::time::Duration::from_millis(200)); // ok: poll interval
     }
     // The grasp set comes on stdout: read it while the client runs (a pipe holds 64 KiB).
     let client = std::process::Command::new(dnaas_tests::bin(&run[2][0]))

@@ -122,7 +122,7 @@ fn a_tls_only_router_file_makes_a_routing_coordinator_that_a_tls_client_file_rea
         if Instant::now() > deadline {
             break Err(format!("no answer within 60 s; last client error: {}", o.stderr));
         }
-        std::thread::sleep(Duration::from_millis(200));
+        std::thread::sleep(Duration::from_millis(200)); // ok: poll interval
     };
     let log = std::fs::read_to_string(d.path().join("coordinator.log")).unwrap_or_default();
     let _ = coordinator.kill();

@@ -292,7 +292,7 @@ impl Lab {
             if Instant::now() > deadline {
                 panic!("timed out after {timeout:?} waiting until {what}\n{}", self.all_logs());
             }
-            std::thread::sleep(Duration::from_millis(200));
+            std::thread::sleep(Duration::from_millis(200)); // ok: poll interval
         }
     }
 

@@ -80,7 +80,7 @@ impl Drop for Disk {
             if ok {
                 return;
             }
-            std::thread::sleep(std::time::Duration::from_millis(250));
+            std::thread::sleep(std::time::Duration::from_millis(250)); // ok: poll interval
         }
         // Still busy (a process we could not stop holds a file): detach it lazily.
         let _ = Command::new("umount").arg("-l").arg(&self.mount).status();

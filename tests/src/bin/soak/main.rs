@@ -140,7 +140,7 @@ async fn status(s: &zenoh::Session, keys: &KeySpace, job: &str) -> Final {
             Ok(StatusReply::Refused(r)) => last = format!("{}: {}", r.code.code(), r.message),
             Err(e) => last = e.to_string(),
         }
-        tokio::time::sleep(Duration::from_millis(500)).await;
+        tokio::time::sleep(Duration::from_millis(500)).await; // ok: poll interval
     }
     Final::NoAnswer(last)
 }
@@ -193,7 +193,7 @@ async fn fetch_set(s: &zenoh::Session, keys: &KeySpace, f: &Final) -> Result<Vec
             Ok(other) => last = format!("{other:?}"),
             Err(e) => last = e.to_string(),
         }
-        tokio::time::sleep(Duration::from_millis(500)).await;
+        tokio::time::sleep(Duration::from_millis(500)).await; // ok: poll interval
     }
     Err(last)
 }
@@ -356,7 +356,7 @@ async fn run(args: &Args) -> Result<bool> {
         if Instant::now() > client_deadline {
             ctl.stop.store(true, Ordering::Relaxed);
         }
-        tokio::time::sleep(Duration::from_millis(100)).await;
+        tokio::time::sleep(Duration::from_millis(100)).await; // ok: poll interval
     }
     for h in plan {
         let _ = h.join();
@@ -384,7 +384,7 @@ async fn run(args: &Args) -> Result<bool> {
         if open == 0 || Instant::now() > drain_deadline {
             break;
         }
-        tokio::time::sleep(Duration::from_secs(1)).await;
+        tokio::time::sleep(Duration::from_secs(1)).await; // ok: poll interval
     }
     let drain_s = drain_started.elapsed().as_secs_f64();
 

@@ -93,7 +93,7 @@ pub(crate) fn run(
         if ctl.stop.load(Ordering::Relaxed) {
             break;
         }
-        std::thread::sleep(Duration::from_millis(rng.range(50, 2 * plan.mean_gap_ms)));
+        std::thread::sleep(Duration::from_millis(rng.range(50, 2 * plan.mean_gap_ms))); // ok: the fault and workload schedule
         revive(cluster, &mut rep, ready, t0);
         let kind = rng.weighted(&WEIGHTS);
         let workers = lock(cluster).workers.len() as u64;
@@ -102,7 +102,7 @@ pub(crate) fn run(
             0 => {
                 lock(cluster).kill_coordinator();
                 let down = rng.range(0, 800);
-                std::thread::sleep(Duration::from_millis(down));
+                std::thread::sleep(Duration::from_millis(down)); // ok: the fault and workload schedule
                 if let Some(db) = &plan.sabotage_db {
                     let _ = std::fs::remove_dir_all(db);
                 }
@@ -115,7 +115,7 @@ pub(crate) fn run(
                 let pid = lock(cluster).coordinator.as_ref().map(|c| c.id());
                 if let Some(pid) = pid {
                     try_signal(pid, "STOP");
-                    std::thread::sleep(Duration::from_millis(held));
+                    std::thread::sleep(Duration::from_millis(held)); // ok: the fault and workload schedule
                     try_signal(pid, "CONT");
                 }
                 rep.log.push(format!("t={} stop coordinator {held} ms", at(t0)));
@@ -128,7 +128,7 @@ pub(crate) fn run(
                     let _ = c.workers[w].wait();
                 }
                 let down = rng.range(0, 800);
-                std::thread::sleep(Duration::from_millis(down));
+                std::thread::sleep(Duration::from_millis(down)); // ok: the fault and workload schedule
                 lock(cluster).restart_worker(w);
                 rep.log.push(format!("t={} kill worker w{w} (down {down} ms)", at(t0)));
                 rep.worker_kills += 1;
@@ -137,7 +137,7 @@ pub(crate) fn run(
                 let held = rng.range(200, plan.max_stop_ms);
                 let pid = lock(cluster).workers[w].id();
                 try_signal(pid, "STOP");
-                std::thread::sleep(Duration::from_millis(held));
+                std::thread::sleep(Duration::from_millis(held)); // ok: the fault and workload schedule
                 try_signal(pid, "CONT");
                 rep.log.push(format!("t={} stop worker w{w} {held} ms", at(t0)));
                 rep.worker_stops += 1;
@@ -162,7 +162,7 @@ pub(crate) fn run(
                         what = full_disk_start(cluster, ready);
                         rep.full_disk_starts.push(what.clone());
                     }
-                    std::thread::sleep(Duration::from_millis(held).saturating_sub(start.elapsed()));
+                    std::thread::sleep(Duration::from_millis(held).saturating_sub(start.elapsed())); // ok: the fault and workload schedule
                     if let Err(e) = d.free() {
                         rep.failed_restarts.push(format!("cannot free the disk: {e}"));
                     }
@@ -222,14 +222,14 @@ fn restart_coordinator(
                 exited = true;
                 break;
             }
-            std::thread::sleep(Duration::from_millis(100));
+            std::thread::sleep(Duration::from_millis(100)); // ok: the fault and workload schedule
         }
         if !exited {
             rep.failed_restarts
                 .push(format!("the coordinator did not answer within {READY_BOUND:?} of a start"));
         }
         lock(cluster).kill_coordinator();
-        std::thread::sleep(Duration::from_millis(500));
+        std::thread::sleep(Duration::from_millis(500)); // ok: the fault and workload schedule
     }
 }
 
@@ -245,7 +245,7 @@ fn full_disk_start(cluster: &Arc<Mutex<Cluster>>, ready: &dyn Fn() -> bool) -> S
         if ready() {
             return format!("answered after {} ms", start.elapsed().as_millis());
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(Duration::from_millis(100)); // ok: the fault and workload schedule
     }
     "neither answered nor exited within 10 s".into()
 }

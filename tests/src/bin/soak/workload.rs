@@ -115,7 +115,7 @@ impl Control {
     fn sleep_unless_stopped(&self, d: Duration) {
         let end = Instant::now() + d;
         while Instant::now() < end && !self.stop.load(Ordering::Relaxed) {
-            std::thread::sleep(Duration::from_millis(20).min(end - Instant::now()));
+            std::thread::sleep(Duration::from_millis(20).min(end - Instant::now())); // ok: the fault and workload schedule
         }
     }
 }
@@ -140,7 +140,7 @@ pub(crate) async fn noop_client(
             if ctl.nemesis_done.load(Ordering::Relaxed) {
                 return;
             }
-            tokio::time::sleep(Duration::from_millis(200)).await;
+            tokio::time::sleep(Duration::from_millis(200)).await; // ok: the fault and workload schedule
             continue;
         }
         let tasks = ctl.noop_base + ctl.noop_seq.fetch_add(1, Ordering::Relaxed);
@@ -175,7 +175,7 @@ pub(crate) async fn noop_client(
         let remaining = ctl.target_tasks.saturating_sub(history.acked_noop_tasks()) / avg + 1;
         let pause = ctl.pace(&mut rng, remaining, clients);
         let pause = pause.max(Duration::from_millis(wait.unwrap_or(0).min(5_000)));
-        tokio::time::sleep(pause).await;
+        tokio::time::sleep(pause).await; // ok: the fault and workload schedule
     }
 }
 
