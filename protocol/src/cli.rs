@@ -220,7 +220,9 @@ mod tests {
     #[test]
     fn a_huge_argument_is_not_echoed_whole() {
         let huge = "x".repeat(1 << 20);
-        let e = T::try_parse_from(["prog", "--bogus", &huge]).unwrap_err();
+        // clap quotes an unexpected argument whole (and once more in its tip).
+        let e = T::try_parse_from(["prog", &huge]).unwrap_err();
+        assert!(e.render().to_string().len() > 1 << 20, "the premise: clap echoes it whole");
         let text = cut_lines(&e.render().to_string(), ERROR_LINE_MAX);
         assert!(text.len() < 4096, "{} bytes", text.len());
         assert!(text.contains("more characters"), "{text}");
