@@ -12,7 +12,7 @@
 //!
 //! Stored results: every accepted result is persisted in the form its job's pipeline
 //! reports (`job::Stored`: a merged sample chunk only as its kept candidates), before any
-//! command that follows from it, since persisting a finished job's grasp set deletes its
+//! command that follows from it, since writing a job's terminal record deletes its
 //! results. A restart replays them (`on_recover`) in key order.
 //!
 //! Bounded state: at most `max_active_jobs` jobs queued or running; finished jobs leave the
@@ -674,7 +674,7 @@ impl Engine {
 
     /// Applies a result to the job; on success the task is Done, the stored forms the
     /// pipeline reports are persisted, and then any follow-up tasks or the final grasp set
-    /// are produced (after: persisting the set deletes the job's results).
+    /// are produced (after: the job's terminal record deletes its results).
     fn accept_output(&mut self, now: u64, task: &TaskId, output: TaskOutput) -> Result<(), String> {
         let Some(job) = self.jobs.get_mut(&task.job) else { return Err("unknown job".into()) };
         let Some(entry) = job.tasks.get(&key(task)) else { return Err("unknown task".into()) };
