@@ -38,7 +38,7 @@ pub(crate) fn openapi() -> Value {
     json!({
       "openapi": "3.1.0",
       "info": { "title": "dnaas-rs", "version": env!("CARGO_PKG_VERSION"),
-                "description": "Robust parallel-jaw grasp planning as a service (DESIGN.md §6)." },
+                "description": "Robust parallel-jaw grasp planning as a service: upload a mesh, submit a job, read its grasp set." },
       "paths": {
         "/api/v1/meshes": {
           "post": { "summary": "Upload a mesh file (OBJ or STL); stored by canonical hash",
@@ -181,7 +181,7 @@ pub(crate) fn openapi() -> Value {
             "total": { "type": "integer" } } } },
           "error": { "type": ["string", "null"] }, "mesh_hash": { "type": "string" },
           "params_hash": { "type": "string" }, "created_ms": { "type": "integer" } } },
-        "GraspSet": { "type": "object", "description": "dnaas.grasp_set/1 (DESIGN.md §5)" }
+        "GraspSet": { "type": "object", "description": "dnaas.grasp_set/1: mesh facts, every effective parameter and its hash, stable poses with their crane grasps, and grasps sorted by robust quality with contacts, normals, approach and 4x4 gripper pose" }
       } }
     })
 }
