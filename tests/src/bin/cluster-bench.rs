@@ -213,6 +213,11 @@ async fn plan_runs(args: &Args) -> Result<()> {
         let (l, k) = (median(local[1..].to_vec()), median(cluster[1..].to_vec()));
         println!("| later seeds, median of {} | {l:.3} | {k:.3} | {:.2} |", local.len() - 1, k / l);
     }
+    println!(
+        "\nThe cluster's grasp set equalled `plan --local`'s for each of the {} seeds (compared \
+         as JSON without `timings_ms`).",
+        local.len()
+    );
     println!();
 
     let set: serde_json::Value =
