@@ -302,7 +302,10 @@ proptest! {
         let shift = Vec3::new(shift.0, shift.1, shift.2);
         let moved = cs.map(|k| rotate(&k, &rot, &shift));
         let eps2 = ferrari_canny_l1(&moved, &(rot * com + shift), &c);
-        prop_assert!((eps - eps2).abs() <= 1e-9 * eps.max(1e-6), "{} vs {}", eps, eps2);
+        // Epsilon is a distance between wrench-space points whose coordinates are of order
+        // 1, so rounding leaves an absolute error near 1e-14 even when epsilon itself is
+        // tiny (a case with epsilon 5.7e-6 differed by 1.2e-14): relative 1e-9 plus 1e-12.
+        prop_assert!((eps - eps2).abs() <= 1e-9 * eps.abs() + 1e-12, "{} vs {}", eps, eps2);
     }
 
     /// The hull search agrees with naive enumeration of all 6-subsets on random grasps
