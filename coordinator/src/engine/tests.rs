@@ -699,7 +699,8 @@ fn the_stored_results_of_a_job_are_small() {
 }
 
 // Issue 7: the last result of a job used to be persisted after its grasp set, whose
-// persistence deletes the job's results, so it stayed in the store forever.
+// persistence then deleted the job's results (today its terminal record does), so it stayed
+// in the store forever.
 #[test]
 fn every_result_of_a_job_is_persisted_before_its_grasp_set() {
     let m = mesh();

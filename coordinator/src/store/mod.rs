@@ -263,6 +263,15 @@ impl Trees {
     fn result_values(&self) -> Values<'_> {
         self.values(3, &self.results)
     }
+
+    /// Removes every stored result of `job`.
+    fn remove_results(&self, job: &JobId) -> Result<(), StoreError> {
+        let values = self.result_values();
+        for k in values.keys_with_prefix(&results_prefix(job))? {
+            values.remove(&k)?;
+        }
+        Ok(())
+    }
 }
 
 /// The coordinator's database in sled.
@@ -359,7 +368,7 @@ pub trait Storage: Send + Sync {
     /// Every stored result of `job`, as `(task, encoded output)`.
     fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError>;
 
-    /// Drops the task results of a finished job (its grasp set is stored).
+    /// Drops the task results of a job that ended (done, failed or cancelled).
     fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError>;
 
     /// A persistent counter, incremented and flushed: the coordinator's epoch.
@@ -684,11 +693,7 @@ impl Storage for SledStore {
     fn delete_job(&self, job: &JobId) -> Result<(), StoreError> {
         self.write(|t| {
             t.jobs.remove(job.as_str().as_bytes())?;
-            let values = t.result_values();
-            for k in values.keys_with_prefix(&results_prefix(job))? {
-                values.remove(&k)?;
-            }
-            Ok(())
+            t.remove_results(job)
         })
     }
 
@@ -728,13 +733,7 @@ impl Storage for SledStore {
     }
 
     fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
-        self.write(|t| {
-            let values = t.result_values();
-            for k in values.keys_with_prefix(&results_prefix(job))? {
-                values.remove(&k)?;
-            }
-            Ok(())
-        })
+        self.write(|t| t.remove_results(job))
     }
 
     fn next_epoch(&self) -> Result<u32, StoreError> {
