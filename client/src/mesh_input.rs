@@ -84,11 +84,7 @@ pub(crate) fn declared_format(path: &Path) -> Option<Declared> {
     if path.to_str().is_some_and(|s| s.starts_with("example:")) {
         return Some(Declared::Obj);
     }
-    match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-        "obj" => Some(Declared::Obj),
-        "stl" => Some(Declared::Stl),
-        _ => None,
-    }
+    Declared::from_extension(path)
 }
 
 /// The format to load `bytes` of `path` with: the declared one checked against the

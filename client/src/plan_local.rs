@@ -9,7 +9,7 @@ use anyhow::{Context, anyhow};
 use planner::export::Format;
 use planner::mesh::{LoadOptions, load};
 use planner::pipeline::PreparedMesh;
-use planner::pipeline::local::{Chunking, StageDone, plan};
+use planner::pipeline::local::{Chunking, StageDone, plan, stage_timings};
 
 use crate::cli::{HashArgs, PlanArgs};
 use crate::exit::{CmdResult, Failure};
@@ -102,20 +102,7 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
             })
         })
         .map_err(|e| Failure::Refused(e.into()))?;
-    let end = Instant::now();
-    let ms = |a: Instant, b: Instant| (b - a).as_secs_f64() * 1e3;
-    let mut prev = start;
-    for (stage, t) in &marks {
-        let d = ms(prev, *t);
-        match stage {
-            StageDone::Prepare => set.timings_ms.prepare = d,
-            StageDone::Sample => set.timings_ms.sample = d,
-            StageDone::Collide => set.timings_ms.collide = d,
-            StageDone::Robust => set.timings_ms.robust = d,
-        }
-        prev = *t;
-    }
-    set.timings_ms.total = ms(start, end);
+    set.timings_ms = stage_timings(start, &marks, Instant::now());
     write_set(&set, args.out.as_deref(), args.compact, args.output.get())?;
     // Planning warnings (the loader's were shown above).
     for w in set.mesh.warnings.iter().filter(|w| !shown.contains(w)) {

@@ -90,6 +90,25 @@ fn http_hints_name_the_query_parameter_not_a_flag() {
 }
 
 #[test]
+fn python_hints_name_the_keyword_argument() {
+    let w = warnings(&cube(500.0), Units::M, HintStyle::Keyword);
+    assert!(w.iter().any(|w| w.contains("did you mean units=\"mm\"?")), "{w:?}");
+    for w in &w {
+        assert!(!w.contains("--") && !w.contains("?units"), "another surface's hint: {w}");
+    }
+}
+
+#[test]
+fn a_file_extension_declares_its_format_in_any_case() {
+    use std::path::Path;
+    assert_eq!(Declared::from_extension(Path::new("a/part.OBJ")), Some(Declared::Obj));
+    assert_eq!(Declared::from_extension(Path::new("part.stl")), Some(Declared::Stl));
+    assert_eq!(Declared::from_extension(Path::new("part.Stl")), Some(Declared::Stl));
+    assert_eq!(Declared::from_extension(Path::new("part.ply")), None);
+    assert_eq!(Declared::from_extension(Path::new("part")), None);
+}
+
+#[test]
 fn a_declared_format_that_disagrees_with_the_bytes_is_refused_naming_both() {
     let obj = cube(0.05);
     let e = Declared::Stl.resolve(obj.as_bytes()).unwrap_err();

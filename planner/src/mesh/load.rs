@@ -48,6 +48,19 @@ impl std::fmt::Display for Declared {
 }
 
 impl Declared {
+    /// What a file name's extension declares: `.obj` is OBJ and `.stl` STL (in any case);
+    /// `None` for another extension or none (detect the format from the bytes).
+    pub fn from_extension(path: &std::path::Path) -> Option<Declared> {
+        let ext = path.extension()?.to_str()?;
+        if ext.eq_ignore_ascii_case("obj") {
+            Some(Declared::Obj)
+        } else if ext.eq_ignore_ascii_case("stl") {
+            Some(Declared::Stl)
+        } else {
+            None
+        }
+    }
+
     /// The format to read `bytes` with, or [`MeshError::FormatMismatch`] when the content
     /// is plainly another format (a binary STL of the right size or an ASCII STL declared
     /// OBJ; text that is not an ASCII STL declared STL). Binary content declared STL is read
@@ -71,6 +84,8 @@ pub enum HintStyle {
     Flags,
     /// The HTTP API: the upload's `?units=mm`.
     Query,
+    /// The Python package: the keyword argument `units="mm"`.
+    Keyword,
 }
 
 impl HintStyle {
@@ -79,6 +94,7 @@ impl HintStyle {
         match self {
             HintStyle::Flags => format!("--units {}", units.name()),
             HintStyle::Query => format!("?units={}", units.name()),
+            HintStyle::Keyword => format!("units=\"{}\"", units.name()),
         }
     }
 }

@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use crate::grasp::Grasp;
 use crate::gripper::GripperModel;
 use crate::math::Point3;
-use crate::output::GraspSet;
+use crate::output::{GraspSet, Timings};
 use crate::params::PlanParams;
 use crate::pipeline::{
     CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk, merge_sampling,
@@ -43,6 +43,30 @@ pub enum StageDone {
     Collide,
     /// Robust quality.
     Robust,
+}
+
+/// A set's `timings_ms` from the caller's clock readings: `start` before the mesh was read,
+/// one mark per stage when [`plan`] reported it, `end` when the set was ready. Each stage's
+/// time runs from the previous mark (the first from `start`, so `prepare` includes loading).
+pub fn stage_timings(
+    start: std::time::Instant,
+    marks: &[(StageDone, std::time::Instant)],
+    end: std::time::Instant,
+) -> Timings {
+    let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+    let mut t = Timings { total: ms(start, end), ..Timings::default() };
+    let mut prev = start;
+    for &(stage, at) in marks {
+        let d = ms(prev, at);
+        match stage {
+            StageDone::Prepare => t.prepare = d,
+            StageDone::Sample => t.sample = d,
+            StageDone::Collide => t.collide = d,
+            StageDone::Robust => t.robust = d,
+        }
+        prev = at;
+    }
+    t
 }
 
 fn ranges(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
