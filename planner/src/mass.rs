@@ -35,8 +35,11 @@ pub enum ComSource {
     BoundingBoxCentre,
     /// Given by the user (`--com`).
     User,
-    /// The origin of the mesh file (what DNaaS used).
+    /// The origin of the mesh file.
     FileOrigin,
+    /// Open mesh: the centroid of the tetrahedra joining each face to the file origin
+    /// (trimesh's `center_mass`, what DNaaS centred an open mesh on; [`cone_centroid`]).
+    OpenCentroid,
 }
 
 /// Mass properties at unit density (see the module doc for the conventions).
@@ -110,6 +113,28 @@ pub fn mass_properties(mesh: &Mesh, closed: bool) -> MassProperties {
         .fold(Mat3::zeros(), |acc, m| acc + m)
         / n;
     from_covariance(0.0, r, ComSource::BoundingBoxCentre, Mat3::zeros(), Some(vcov))
+}
+
+/// The centroid of the signed tetrahedra joining each face of `mesh` to the file origin,
+/// or `None` when their volumes cancel (below 1e-12 of the bounding box's). For a closed mesh
+/// this is the volumetric centre of mass (the apex cancels); for an open one it depends on
+/// where the origin is, and is what trimesh's `center_mass` gives (DNaaS's choice).
+pub fn cone_centroid(mesh: &Mesh) -> Option<Point3> {
+    let (lo, hi) = mesh.bounds()?;
+    let mut six_v = 0.0;
+    let mut first = Vec3::zeros();
+    for f in 0..mesh.faces.len() {
+        let [a, b, c] = mesh.triangle(f).map(|p| p.coords);
+        let d = a.dot(&b.cross(&c));
+        six_v += d;
+        first += d * (a + b + c);
+    }
+    let ext = hi - lo;
+    let scale = (ext.x * ext.y * ext.z).abs();
+    if !(six_v.abs() / 6.0 > 1e-12 * scale && six_v.is_finite()) {
+        return None;
+    }
+    Some(Point3::from(first / (4.0 * six_v)))
 }
 
 impl MassProperties {

@@ -98,7 +98,8 @@ pub struct GraspOut {
     pub center: [f64; 3],
     /// Unit grasp axis (contact 0 → contact 1).
     pub axis: [f64; 3],
-    /// Distance between the contacts (at most the gripper opening).
+    /// Distance between the contacts, at most the gripper opening: how far the jaws close.
+    /// (DNaaS's `open_width` is the opening itself, the set's `params.gripper.width`.)
     pub width: f64,
     /// Contact points.
     pub contacts: [[f64; 3]; 2],

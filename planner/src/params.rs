@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::gripper::GripperParams;
 use crate::gripper_presets::Preset;
 use crate::mesh::Units;
+use crate::quality::TangentRule;
 
 /// Which algorithm family to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -245,10 +246,16 @@ pub enum PoseMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ComMode {
-    /// The origin of the mesh file (what DNaaS really used).
+    /// The origin of the mesh file.
     FileOrigin,
     /// Uniform density when closed, bounding-box centre otherwise.
     Computed,
+    /// DNaaS's processing (reference §2.1 step 5): uniform density when closed; open, the
+    /// centroid of the faces' cones to the file origin (trimesh's `center_mass`), or the
+    /// bounding-box centre when those cancel. DNaaS then moved the mesh so that this point
+    /// is the origin; the planner keeps the file's frame and reports the point as the grasp
+    /// set's `mesh.center_of_mass`, so DNaaS's coordinates are ours minus it.
+    Dnaas,
 }
 
 /// How directions inside the friction cone are drawn by the sampler.
@@ -259,6 +266,18 @@ pub enum ConeSampling {
     Radial,
     /// Uniform in solid angle over the cone.
     SolidAngle,
+}
+
+/// How the sampler finds the second contact of a pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ContactSearch {
+    /// The farthest surface hit within the opening along the sampled direction, with that
+    /// face's normal (contacts exactly on the surface, thin walls included).
+    FarthestHit,
+    /// DNaaS: every hit along both half-lines snapped to the nearest of the round's evenly
+    /// spread samples (reference §6.3); rejects walls thinner than the sample spacing.
+    SnapToSamples,
 }
 
 /// How the approach path of the open gripper is checked.
@@ -301,8 +320,15 @@ pub struct Settings {
     pub sampling_friction_increment: f64,
     /// Sampling rounds at most (DNaaS allows 10).
     pub max_sampling_rounds: u32,
-    /// Cone direction law.
+    /// Cone direction law (of the farthest-hit sampler; the snapping one is DNaaS's radial).
     pub cone_sampling: ConeSampling,
+    /// How the second contact is found.
+    pub contact_search: ContactSearch,
+    /// Tangent frame of the friction cones (DNaaS: SVD; default: aligned with `x`).
+    pub tangents: TangentRule,
+    /// Whether a jaw's contact normal is turned to oppose the jaw when the jaw meets a face
+    /// from behind (DNaaS: yes; default: no, such a contact slips). See `contacts`.
+    pub contact_normals_face_jaws: bool,
     /// Coverage pruning: minimum grasp distance (DNaaS 0.0025).
     pub grasp_dist_thresh: f64,
     /// Coverage pruning: weight of the axis angle (DNaaS 0.005).
@@ -348,6 +374,8 @@ pub struct RobustSettings {
     pub torque_scaling_variance: f64,
     /// Object perturbations shared by all grasps (common random numbers; DNaaS 10).
     pub object_samples: usize,
+    /// Whether the stopping rule runs (DNaaS: no, every grasp takes the sample cap).
+    pub early_stopping: bool,
     /// Samples before the stopping rule may fire.
     pub min_samples: usize,
     /// One-sided 95 % normal quantile of the upper confidence bound.
@@ -373,6 +401,7 @@ impl Settings {
             friction_variance: 0.001,
             torque_scaling_variance: 0.001,
             object_samples: 10,
+            early_stopping: false,
             min_samples: 3,
             ucb_z: 1.645,
             epsilon_threshold: 0.002,
@@ -382,7 +411,7 @@ impl Settings {
         let dnaas = Settings {
             pose_mode: PoseMode::PerTriangle,
             min_pose_probability: 0.01,
-            com_mode: ComMode::FileOrigin,
+            com_mode: ComMode::Dnaas,
             cone_faces: 3,
             finger_radius: 0.01,
             torque_scaling: 100.0,
@@ -393,6 +422,9 @@ impl Settings {
             sampling_friction_increment: 0.1,
             max_sampling_rounds: 10,
             cone_sampling: ConeSampling::Radial,
+            contact_search: ContactSearch::SnapToSamples,
+            tangents: TangentRule::Svd,
+            contact_normals_face_jaws: true,
             grasp_dist_thresh: 0.0025,
             grasp_dist_alpha: 0.005,
             candidate_multiplier: 1,
@@ -415,9 +447,16 @@ impl Settings {
                 com_mode: ComMode::Computed,
                 cone_faces: 4,
                 cone_sampling: ConeSampling::SolidAngle,
+                contact_search: ContactSearch::FarthestHit,
+                tangents: TangentRule::AlignX,
+                contact_normals_face_jaws: false,
                 candidate_multiplier: 2,
                 sweep: SweepMode::Exact,
-                robust: RobustSettings { check_perturbed_collision: true, ..dnaas.robust.clone() },
+                robust: RobustSettings {
+                    check_perturbed_collision: true,
+                    early_stopping: true,
+                    ..dnaas.robust.clone()
+                },
                 ..dnaas
             },
         }

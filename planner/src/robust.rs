@@ -1,7 +1,8 @@
 //! Robust grasp quality: Monte-Carlo expected quality under perturbations of the object pose,
 //! the gripper pose and the friction coefficient (reference §11), with the sequential
-//! stopping rule of the DNaaS paper: stop a grasp once the one-sided 95 % upper confidence
-//! bound of its mean falls below a threshold, or at the sample cap.
+//! stopping rule of the DNaaS paper where the profile enables it (`default`): stop a grasp once
+//! the one-sided 95 % upper confidence bound of its mean falls below a threshold, or at the
+//! sample cap. The `dnaas` profile runs every grasp to the cap, as DNaaS did.
 //!
 //! Randomness: the object perturbations are common to all grasps (Dex-Net preallocates 10
 //! and cycles through them); grasp and parameter perturbations come from a stream per grasp
@@ -136,7 +137,7 @@ fn robust_one(ctx: &RobustContext<'_>, objects: &[ObjectSample], g: &RobustInput
         let delta = q - mean;
         mean += delta / n as f64;
         m2 += delta * (q - mean);
-        if n >= r.min_samples && n < cap {
+        if r.early_stopping && n >= r.min_samples && n < cap {
             let var = if n > 1 { m2 / (n - 1) as f64 } else { 0.0 };
             let stop = match p.metric {
                 Metric::Epsilon => mean + r.ucb_z * (var / n as f64).sqrt() < r.epsilon_threshold,
@@ -177,7 +178,9 @@ fn sample_quality(
     {
         return 0.0;
     }
-    let Some(contacts) = close_jaws(ctx.object, center, axis, ctx.params.gripper.width) else {
+    let width = ctx.params.gripper.width;
+    let Some(contacts) = close_jaws(ctx.object, center, axis, width, s.contact_normals_face_jaws)
+    else {
         return 0.0;
     };
     match ctx.params.metric {
@@ -196,6 +199,7 @@ fn sample_quality(
                 finger_radius: s.finger_radius,
                 torque_scaling,
                 wrench_norm_thresh: s.wrench_norm_thresh,
+                tangents: s.tangents,
             };
             ferrari_canny_l1(&contacts, com, &cfg)
         }

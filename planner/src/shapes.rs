@@ -129,6 +129,13 @@ pub fn cylinder(r: f64, h: f64, sides: u32) -> Mesh {
     Mesh { vertices, faces }
 }
 
+/// The benches' stand-in for the endstop holder when no real mesh is at hand: a closed
+/// 71-sided cylinder 3 cm across and 6 cm tall, 284 faces like the endstop, so four
+/// subdivisions give the same 72,704 faces.
+pub fn bench_cylinder() -> Mesh {
+    cylinder(0.015, 0.06, 71)
+}
+
 /// 4-way midpoint subdivision: every triangle becomes four; shared edges share midpoints.
 /// The surface is unchanged (flat subdivision), so volume and hull are preserved.
 pub fn subdivide(m: &Mesh) -> Mesh {
@@ -192,5 +199,15 @@ mod tests {
             s.vertices.len() as i64 - (3 * s.faces.len() / 2) as i64 + s.faces.len() as i64,
             2
         );
+    }
+
+    #[test]
+    fn the_bench_cylinder_has_the_endstops_face_counts() {
+        let mut m = bench_cylinder();
+        assert_eq!(m.faces.len(), 284);
+        for _ in 0..4 {
+            m = subdivide(&m);
+        }
+        assert_eq!(m.faces.len(), 72_704);
     }
 }

@@ -4,8 +4,8 @@
 use nalgebra::{Matrix6, Rotation3};
 use planner::math::{Point3, Vec3};
 use planner::quality::{
-    Contact, QualityConfig, Wrench, boundary_distance, ferrari_canny_l1, force_closure, min_norm,
-    min_norm_point, wrench_set,
+    Contact, QualityConfig, TangentRule, Wrench, boundary_distance, ferrari_canny_l1,
+    force_closure, min_norm, min_norm_point, wrench_set,
 };
 use proptest::prelude::*;
 use std::f64::consts::PI;
@@ -26,6 +26,7 @@ fn cfg(faces: usize, rf: f64, ts: f64) -> QualityConfig {
         finger_radius: rf,
         torque_scaling: ts,
         wrench_norm_thresh: 1e-3,
+        tangents: TangentRule::AlignX,
     }
 }
 

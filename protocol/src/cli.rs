@@ -119,6 +119,23 @@ pub fn slots_parser() -> impl TypedValueParser<Value = u32> {
     u32_in(1, MAX_SLOTS)
 }
 
+/// Where the bench binaries find real meshes: `explicit` (`--meshes DIR`) must be a folder;
+/// without it `../shared/meshes` is used when present, and `None` means "plan generated
+/// parts instead" (the benches say which they used).
+pub fn bench_meshes(explicit: Option<&std::path::Path>) -> Result<Option<PathBuf>, String> {
+    match explicit {
+        Some(dir) if dir.is_dir() => Ok(Some(dir.to_path_buf())),
+        Some(dir) => Err(format!("--meshes {}: not a folder", dir.display())),
+        None => {
+            let shared = PathBuf::from(DEFAULT_BENCH_MESHES);
+            Ok(shared.is_dir().then_some(shared))
+        }
+    }
+}
+
+/// The folder [`bench_meshes`] looks in by default (the shared meshes beside the project).
+pub const DEFAULT_BENCH_MESHES: &str = "../shared/meshes";
+
 /// How the binaries write log lines to stderr (`--log-format`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum LogFormat {

@@ -283,6 +283,8 @@ pub enum ComSource {
     User,
     /// The mesh file's origin.
     FileOrigin,
+    /// Open mesh: the centroid of the faces' cones to the file origin (DNaaS).
+    OpenCentroid,
 }
 
 impl From<planner::mass::ComSource> for ComSource {
@@ -293,6 +295,7 @@ impl From<planner::mass::ComSource> for ComSource {
             P::BoundingBoxCentre => ComSource::BoundingBoxCentre,
             P::User => ComSource::User,
             P::FileOrigin => ComSource::FileOrigin,
+            P::OpenCentroid => ComSource::OpenCentroid,
         }
     }
 }
@@ -305,6 +308,7 @@ impl From<ComSource> for planner::mass::ComSource {
             ComSource::BoundingBoxCentre => P::BoundingBoxCentre,
             ComSource::User => P::User,
             ComSource::FileOrigin => P::FileOrigin,
+            ComSource::OpenCentroid => P::OpenCentroid,
         }
     }
 }

@@ -1,10 +1,11 @@
 //! `dnaas-bench`: the timing experiment of the DNaaS paper (Fig. 6-7), on this machine.
 //!
-//! The endstop holder (284 faces), bar clamp and spray bottle from `../shared/meshes`, each
-//! 4-way subdivided up to four times (284 → 72,704 faces), planned with the `dnaas` profile;
-//! per-stage wall times (prepare, sample, collide, robust), median of `--repeat` runs, as a
-//! Markdown table on stdout and CSV in `--csv`. Also the 20k-face icosphere (the paper's
-//! sphere anomaly) in both profiles. Meshes absent from `../shared` are skipped with a note.
+//! The endstop holder (284 faces), bar clamp and spray bottle from `--meshes DIR` (default
+//! `../shared/meshes` when present), each 4-way subdivided up to four times (284 → 72,704
+//! faces), planned with the `dnaas` profile; per-stage wall times (prepare, sample, collide,
+//! robust), median of `--repeat` runs, as a Markdown table on stdout and CSV in `--csv`. Also
+//! the 20k-face icosphere (the paper's sphere anomaly) in both profiles. Without real meshes
+//! it times generated parts instead (a 284-face cylinder and a box) and says so.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -16,14 +17,15 @@ use planner::mesh::{LoadOptions, LoadedMesh, from_triangles, load};
 use planner::params::{PlanParams, Profile};
 use planner::pipeline::PreparedMesh;
 use planner::pipeline::local::{Chunking, StageDone, plan};
-use planner::shapes::{icosphere, subdivide};
+use planner::shapes::{bench_cylinder, cuboid, icosphere, subdivide};
 
 /// Per-stage timing benchmark of the planner.
 #[derive(Debug, Parser)]
 struct Args {
-    /// Folder holding the dnaas_*.obj meshes.
-    #[arg(long, default_value = "../shared/meshes")]
-    meshes: PathBuf,
+    /// Folder holding the dnaas_*.obj meshes (default: ../shared/meshes when present,
+    /// otherwise generated parts).
+    #[arg(long)]
+    meshes: Option<PathBuf>,
     /// Runs per configuration (the median is reported).
     #[arg(long, default_value_t = 3)]
     repeat: usize,
@@ -66,6 +68,33 @@ impl Row {
         c.extend(times.map(|t| format!("{t:.decimals$}")));
         c
     }
+}
+
+/// The subdivided objects: (name, gripper opening, mesh). The three shared meshes when a
+/// folder holds them; otherwise generated parts, with a note on stderr.
+fn bench_objects(
+    explicit: Option<&std::path::Path>,
+) -> Result<Vec<(String, f64, planner::mesh::Mesh)>> {
+    let dir = protocol::cli::bench_meshes(explicit).map_err(anyhow::Error::msg)?;
+    let mut out = Vec::new();
+    if let Some(dir) = &dir {
+        for (name, width) in [("endstop_holder", 0.05), ("bar_clamp", 0.06), ("spray", 0.05)] {
+            let path = dir.join(format!("dnaas_{name}.obj"));
+            let bytes = std::fs::read(&path)
+                .with_context(|| format!("cannot read {} (--meshes DIR)", path.display()))?;
+            let loaded = load(&bytes, &LoadOptions::default()).with_context(|| name.to_string())?;
+            out.push((name.to_string(), width, loaded.mesh));
+        }
+        return Ok(out);
+    }
+    eprintln!(
+        "note: no {} and no --meshes DIR: timing generated parts (a 284-face cylinder, as \
+         many faces as the endstop holder, and a box)",
+        protocol::cli::DEFAULT_BENCH_MESHES
+    );
+    out.push(("cylinder 3x6 cm".to_string(), 0.05, bench_cylinder()));
+    out.push(("box 3x4x6 cm".to_string(), 0.05, cuboid(0.03, 0.04, 0.06)));
+    Ok(out)
 }
 
 /// Builds the prepared mesh `repeat` times; returns the last and the median time (ms).
@@ -128,14 +157,8 @@ fn main() -> Result<()> {
     };
     let pname = if profile == Profile::Dnaas { "dnaas" } else { "default" };
     let mut rows = Vec::new();
-    for (name, width) in [("endstop_holder", 0.05), ("bar_clamp", 0.06), ("spray", 0.05)] {
-        let path = args.meshes.join(format!("dnaas_{name}.obj"));
-        let Ok(bytes) = std::fs::read(&path) else {
-            eprintln!("SKIP: {} absent", path.display());
-            continue;
-        };
-        let base = load(&bytes, &LoadOptions::default()).with_context(|| name.to_string())?;
-        let mut mesh = base.mesh.clone();
+    for (name, width, base) in bench_objects(args.meshes.as_deref())? {
+        let mut mesh = base;
         for level in 0..=args.max_level {
             if level > 0 {
                 mesh = subdivide(&mesh);
@@ -146,7 +169,7 @@ fn main() -> Result<()> {
             let (g, p, t) = pool.install(|| time_plan(&prepared, &params, args.repeat))?;
             eprintln!("{name} {} faces: {:.0} ms", prepared.mesh.faces.len(), t[4]);
             rows.push(Row {
-                object: name.into(),
+                object: name.clone(),
                 profile: pname,
                 faces: prepared.mesh.faces.len(),
                 grasps: g,

@@ -13,7 +13,7 @@ use crate::pipeline::{
     prepare, select_free,
 };
 use crate::robust::{RobustContext, RobustInput, RobustQuality, robust_chunk};
-use crate::sample::sample_chunk;
+use crate::sample::SampleRound;
 
 /// How work is split into chunks (tasks, in the cluster).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,6 +74,24 @@ fn ranges(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
     (0..n.div_ceil(size)).map(|i| i * size..((i + 1) * size).min(n)).collect()
 }
 
+/// The sample stage alone: rounds of chunked sampling, each merged with coverage pruning,
+/// until the pool holds its target or the profile's rounds run out. Returns the candidate
+/// pool in sampling order (the collide stage's input). Runs on the current rayon pool.
+pub fn sample_pool(prepared: &PreparedMesh, params: &PlanParams, chunking: Chunking) -> Vec<Grasp> {
+    let settings = params.settings();
+    let mut state = SamplingState::default();
+    while state.wants_round(params, &settings) {
+        let round =
+            SampleRound::new(&prepared.object, &prepared.surface, params, &settings, state.rounds);
+        let chunks: Vec<_> = ranges(settings.surface_points, chunking.points_per_chunk)
+            .into_par_iter()
+            .map(|r| round.chunk(r.start as u64..r.end as u64))
+            .collect();
+        merge_sampling(&mut state, chunks, params, &settings);
+    }
+    state.pool
+}
+
 /// Plans `prepared` with `params`, calling `on_stage` after each stage (the caller may take
 /// timestamps there: the planner reads no clock). Runs on the current rayon pool.
 pub fn plan(
@@ -87,25 +105,7 @@ pub fn plan(
     let prep = prepare(prepared, params)?;
     on_stage(StageDone::Prepare);
 
-    let mut state = SamplingState::default();
-    while state.wants_round(params, &settings) {
-        let round = state.rounds;
-        let chunks: Vec<_> = ranges(settings.surface_points, chunking.points_per_chunk)
-            .into_par_iter()
-            .map(|r| {
-                sample_chunk(
-                    &prepared.object,
-                    &prepared.surface,
-                    params,
-                    &settings,
-                    round,
-                    r.start as u64..r.end as u64,
-                )
-            })
-            .collect();
-        merge_sampling(&mut state, chunks, params, &settings);
-    }
-    let pool: Vec<Grasp> = state.pool;
+    let pool = sample_pool(prepared, params, chunking);
     on_stage(StageDone::Sample);
 
     let gripper = GripperModel::new(&params.gripper);

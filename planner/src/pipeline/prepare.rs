@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::hull3::convex_hull;
-use crate::mass::{ComSource, MassProperties, mass_properties};
+use crate::mass::{ComSource, MassProperties, cone_centroid, mass_properties};
 use crate::math::Point3;
 use crate::mesh::{LoadedMesh, Mesh, MeshHash, MeshReport};
 use crate::object::ObjectModel;
@@ -87,6 +87,11 @@ pub fn prepare(prepared: &PreparedMesh, params: &PlanParams) -> Result<PrepareOu
         (Some(c), _) => (Point3::new(c[0], c[1], c[2]), ComSource::User),
         (None, ComMode::FileOrigin) => (Point3::origin(), ComSource::FileOrigin),
         (None, ComMode::Computed) => (mass.center_of_mass, mass.com_source),
+        (None, ComMode::Dnaas) if prepared.report.closed => (mass.center_of_mass, mass.com_source),
+        (None, ComMode::Dnaas) => match cone_centroid(&prepared.mesh) {
+            Some(c) => (c, ComSource::OpenCentroid),
+            None => (mass.center_of_mass, mass.com_source),
+        },
     };
     let hull = convex_hull(&prepared.mesh.vertices)?;
     let poses = stable_poses(

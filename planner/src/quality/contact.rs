@@ -1,6 +1,9 @@
 //! A grasp contact and its deterministic tangent frame (reference §7.2).
 //!
-//! Tangent rule (Dex-Net's `align_axes`, made exact): with `d` the unit inward normal,
+//! Two tangent rules ([`TangentRule`]); the frame turns a polyhedral friction cone about its
+//! normal, which changes ε slightly with 3 or 4 facets.
+//!
+//! [`TangentRule::AlignX`] (Dex-Net's `align_axes`, made exact): with `d` the unit inward normal,
 //! `t1` is the unit projection of the object `+x` axis onto the plane normal to `d`; when
 //! `d` is within about 1e-6 rad of `±x` that projection vanishes and `+y` is projected
 //! instead. `t2 = d × t1`, so `(t1, t2, d)` is right-handed (`t1 × t2 = d`).
@@ -9,8 +12,39 @@
 //! with which the reference values of §13.2 were computed. The rule commutes with every
 //! rotation about the object `x` axis (away from the fallback), so the metrics are invariant
 //! under such rotations of a whole grasp.
+//!
+//! [`TangentRule::Svd`] (the version of Dex-Net behind DNaaS, `align_axes=False`): columns 2
+//! and 3 of `U` in numpy's SVD of `d` as a 3×1 matrix, the second negated when the pair is
+//! left-handed. LAPACK computes that `U` as one Householder reflection `H` with
+//! `H d = -s e1`, `s = sign(d_x)` (`+` for 0): `t1 = H e2 = (-s d_y, 1 - d_y²/k, -d_y d_z/k)`,
+//! `t2 = s H e3 = s (-s d_z, -d_y d_z/k, 1 - d_z²/k)`, `k = 1 + |d_x|` (equal to numpy's to
+//! 1e-15 on 2,000 random directions).
+
+use serde::{Deserialize, Serialize};
 
 use crate::math::{Point3, Vec3};
+
+/// How the tangent frame of a contact is chosen (module doc).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TangentRule {
+    /// `t1` is the object `x` axis projected onto the tangent plane.
+    #[default]
+    AlignX,
+    /// numpy's SVD frame, as DNaaS's Dex-Net computed it.
+    Svd,
+}
+
+impl TangentRule {
+    /// The tangent pair `(t1, t2)` of the unit inward normal `d`, right-handed
+    /// (`t1 × t2 = d`).
+    pub fn tangents(self, d: &Vec3) -> (Vec3, Vec3) {
+        match self {
+            TangentRule::AlignX => tangents(d),
+            TangentRule::Svd => svd_tangents(d),
+        }
+    }
+}
 
 /// Below this norm of the projected `+x` axis the `+y` axis is projected instead.
 const ALIGN_FALLBACK: f64 = 1e-6;
@@ -68,9 +102,57 @@ pub fn tangents(d: &Vec3) -> (Vec3, Vec3) {
     (t1, d.cross(&t1))
 }
 
+/// [`TangentRule::Svd`]'s pair (module doc for the closed form).
+pub fn svd_tangents(d: &Vec3) -> (Vec3, Vec3) {
+    let s = if d.x >= 0.0 { 1.0 } else { -1.0 };
+    let k = 1.0 + d.x.abs();
+    let t1 = Vec3::new(-s * d.y, 1.0 - d.y * d.y / k, -d.y * d.z / k);
+    let t2 = Vec3::new(-s * d.z, -d.y * d.z / k, 1.0 - d.z * d.z / k) * s;
+    (t1, t2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn svd_frames_match_numpy() {
+        // numpy.linalg.svd(d.reshape(3, 1))[0][:, 1:], right-handed as Dex-Net makes it.
+        let cases = [
+            (Vec3::x(), Vec3::y(), Vec3::z()),
+            (-Vec3::x(), Vec3::y(), -Vec3::z()),
+            (Vec3::z(), Vec3::y(), -Vec3::x()),
+            (-Vec3::y(), Vec3::x(), Vec3::z()),
+        ];
+        for (d, t1, t2) in cases {
+            let (a, b) = svd_tangents(&d);
+            assert!((a - t1).norm() < 1e-15 && (b - t2).norm() < 1e-15, "{d:?}: {a:?} {b:?}");
+        }
+        // numpy for d = (0.3, -0.5, 0.8) / |.|:
+        // U[:, 1] = (0.50507627, 0.80422634, 0.31323786),
+        // U[:, 2] = (-0.80812204, 0.31323786, 0.49881943).
+        let d = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let (a, b) = svd_tangents(&d);
+        assert!((a - Vec3::new(0.50507627, 0.80422634, 0.31323786)).norm() < 1e-7, "{a:?}");
+        assert!((b - Vec3::new(-0.80812204, 0.31323786, 0.49881943)).norm() < 1e-7, "{b:?}");
+    }
+
+    #[test]
+    fn svd_frames_are_orthonormal_and_right_handed() {
+        for d in [
+            Vec3::new(0.3, -0.5, 0.8),
+            Vec3::new(-0.3, -0.5, 0.8),
+            Vec3::new(0.0, 0.6, -0.8),
+            Vec3::new(-1.0, 1e-9, 0.0),
+            Vec3::new(-0.2, 0.9, 0.1),
+        ] {
+            let d = d.normalize();
+            let (t1, t2) = svd_tangents(&d);
+            assert!((t1.norm() - 1.0).abs() < 1e-12 && (t2.norm() - 1.0).abs() < 1e-12);
+            assert!(t1.dot(&d).abs() < 1e-12 && t2.dot(&d).abs() < 1e-12);
+            assert!((t1.cross(&t2) - d).norm() < 1e-12, "{d:?}");
+        }
+    }
 
     #[test]
     fn reference_frames_of_13_2() {

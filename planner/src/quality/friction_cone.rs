@@ -1,12 +1,12 @@
 //! The polyhedral friction cone of one contact and its slip test (reference §7.3).
 //!
-//! With `d` the unit inward normal, `(t1, t2)` from [`tangents`] and `ĵ` the unit jaw
+//! With `d` the unit inward normal, `(t1, t2)` from a [`TangentRule`] and `ĵ` the unit jaw
 //! direction: `n_mag = max(ĵ·d, 0)`, tangential part `τ = |(ĵ·t1, ĵ·t2)|`; the contact slips
 //! when `μ·n_mag < τ` (the jaw pushes outside the cone). Cone edges (not normalised, norm
 //! `√(1+μ²)`): `f_j = d + μ (cos(2πj/N_c) t1 + sin(2πj/N_c) t2)`, `j = 0..N_c`.
 
 use super::QualityError;
-use super::contact::{Contact, tangents, unit};
+use super::contact::{Contact, TangentRule, unit};
 use crate::math::Vec3;
 
 /// The frame of a contact's friction cone and the normal-force scale of the jaw.
@@ -39,14 +39,15 @@ impl ConeFrame {
     }
 }
 
-/// The cone frame of contact `c` (number `index` in its grasp, for errors).
-pub fn cone_frame(c: &Contact, index: usize) -> Result<ConeFrame, QualityError> {
+/// The cone frame of contact `c` (number `index` in its grasp, for errors), its tangents
+/// by `rule`.
+pub fn cone_frame(c: &Contact, index: usize, rule: TangentRule) -> Result<ConeFrame, QualityError> {
     if !c.is_finite() {
         return Err(QualityError::Contact { index });
     }
     let inward = c.inward().ok_or(QualityError::Contact { index })?;
     let jaw = unit(&c.in_direction).ok_or(QualityError::Contact { index })?;
-    let (t1, t2) = tangents(&inward);
+    let (t1, t2) = rule.tangents(&inward);
     let n_mag = jaw.dot(&inward).max(0.0);
     let (a, b) = (jaw.dot(&t1), jaw.dot(&t2));
     Ok(ConeFrame { inward, t1, t2, n_mag, tangential: (a * a + b * b).sqrt() })
@@ -61,12 +62,13 @@ pub struct FrictionCone {
     pub edges: Vec<Vec3>,
 }
 
-/// The friction cone of `c` with `faces` facets and coefficient `friction`, or `None` when
-/// the contact slips.
+/// The friction cone of `c` with `faces` facets and coefficient `friction` (tangents by
+/// `rule`), or `None` when the contact slips.
 pub fn friction_cone(
     c: &Contact,
     friction: f64,
     faces: usize,
+    rule: TangentRule,
 ) -> Result<Option<FrictionCone>, QualityError> {
     if !(friction.is_finite() && friction >= 0.0) {
         return Err(QualityError::Friction(friction));
@@ -74,7 +76,7 @@ pub fn friction_cone(
     if faces == 0 || faces > super::MAX_CONE_FACES {
         return Err(QualityError::ConeFaces { faces, max: super::MAX_CONE_FACES });
     }
-    let frame = cone_frame(c, 0)?;
+    let frame = cone_frame(c, 0, rule)?;
     if !frame.holds(friction) {
         return Ok(None);
     }
@@ -106,7 +108,7 @@ mod tests {
     fn edges_have_tangential_norm_mu() {
         for faces in [1, 3, 4, 8, 16] {
             let c = antipodal(Vec3::new(0.2, -0.4, 0.7).normalize());
-            let cone = friction_cone(&c, 0.35, faces).unwrap().unwrap();
+            let cone = friction_cone(&c, 0.35, faces, TangentRule::AlignX).unwrap().unwrap();
             assert_eq!(cone.edges.len(), faces);
             for e in &cone.edges {
                 let normal_part = e.dot(&cone.frame.inward);
@@ -125,23 +127,36 @@ mod tests {
             // atan(0.5) = 0.4636 rad
             let jaw = Vec3::new(f64::sin(tilt), 0.0, -f64::cos(tilt));
             let c = Contact::new(Point3::origin(), n, jaw);
-            assert_eq!(friction_cone(&c, 0.5, 3).unwrap().is_some(), holds, "tilt {tilt}");
-            let f = cone_frame(&c, 0).unwrap();
+            assert_eq!(
+                friction_cone(&c, 0.5, 3, TangentRule::AlignX).unwrap().is_some(),
+                holds,
+                "tilt {tilt}"
+            );
+            let f = cone_frame(&c, 0, TangentRule::AlignX).unwrap();
             assert!((f.n_mag - tilt.cos()).abs() < 1e-12);
         }
         // Jaw pulling away from the surface: n_mag = 0, always slips.
         let c = Contact::new(Point3::origin(), n, Vec3::new(0.1, 0.0, 1.0));
-        assert!(friction_cone(&c, 10.0, 3).unwrap().is_none());
+        assert!(friction_cone(&c, 10.0, 3, TangentRule::AlignX).unwrap().is_none());
     }
 
     #[test]
     fn bad_input_is_an_error() {
         let c = Contact::new(Point3::origin(), Vec3::zeros(), Vec3::z());
-        assert_eq!(friction_cone(&c, 0.5, 3), Err(QualityError::Contact { index: 0 }));
+        assert_eq!(
+            friction_cone(&c, 0.5, 3, TangentRule::AlignX),
+            Err(QualityError::Contact { index: 0 })
+        );
         let c = antipodal(Vec3::z());
-        assert_eq!(friction_cone(&c, -1.0, 3), Err(QualityError::Friction(-1.0)));
-        assert!(matches!(friction_cone(&c, 0.5, 0), Err(QualityError::ConeFaces { .. })));
+        assert_eq!(
+            friction_cone(&c, -1.0, 3, TangentRule::AlignX),
+            Err(QualityError::Friction(-1.0))
+        );
+        assert!(matches!(
+            friction_cone(&c, 0.5, 0, TangentRule::AlignX),
+            Err(QualityError::ConeFaces { .. })
+        ));
         let c = Contact::new(Point3::new(f64::NAN, 0.0, 0.0), Vec3::z(), -Vec3::z());
-        assert!(friction_cone(&c, 0.5, 3).is_err());
+        assert!(friction_cone(&c, 0.5, 3, TangentRule::AlignX).is_err());
     }
 }

@@ -25,7 +25,7 @@ pub mod min_norm;
 pub mod span;
 pub mod wrench;
 
-pub use contact::{Contact, tangents};
+pub use contact::{Contact, TangentRule, svd_tangents, tangents};
 pub use epsilon::{
     EpsilonWorkspace, ferrari_canny_l1, ferrari_canny_l1_with, try_ferrari_canny_l1,
 };
@@ -61,11 +61,15 @@ pub struct QualityConfig {
     /// kept for configuration compatibility; the metric's inside test is exact, so it cannot
     /// change a result (see [`epsilon`]).
     pub wrench_norm_thresh: f64,
+    /// How each contact's cone is turned about its normal (Dex-Net's `align_axes`, or the
+    /// SVD frame DNaaS's version used).
+    pub tangents: TangentRule,
 }
 
 impl QualityConfig {
     /// The DNaaS service's settings (reference §11.2): μ 0.5, 3 facets, soft fingers with
-    /// r_f 0.01, ts 100, threshold 1e-3.
+    /// r_f 0.01, ts 100, threshold 1e-3; tangents aligned with `x` (the frames of the
+    /// reference values of §13.2).
     pub fn dnaas() -> QualityConfig {
         QualityConfig {
             friction: 0.5,
@@ -74,6 +78,7 @@ impl QualityConfig {
             finger_radius: 0.01,
             torque_scaling: 100.0,
             wrench_norm_thresh: 1e-3,
+            tangents: TangentRule::AlignX,
         }
     }
 
@@ -87,6 +92,7 @@ impl QualityConfig {
             finger_radius: settings.finger_radius,
             torque_scaling: settings.torque_scaling,
             wrench_norm_thresh: settings.wrench_norm_thresh,
+            tangents: settings.tangents,
         }
     }
 

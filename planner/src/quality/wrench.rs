@@ -40,7 +40,7 @@ pub fn wrench_set(
     let mut torsion_dirs = [Vec3::zeros(); MAX_TORSION_CONTACTS];
     let soft = cfg.soft_fingers;
     for (index, c) in contacts.iter().enumerate() {
-        let frame = cone_frame(c, index)?;
+        let frame = cone_frame(c, index, cfg.tangents)?;
         if !frame.holds(mu) {
             out.clear();
             return Ok(false);

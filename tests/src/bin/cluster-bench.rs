@@ -2,16 +2,17 @@
 //!
 //! 1. Coordinator round trips: a no-op job of `--noop-tasks` tasks through a coordinator
 //!    with no in-process workers and 1, 2 and 4 `dnaas-worker` processes; leases+results/s.
-//! 2. The 72,704-face request (the endstop holder subdivided 4 times, `dnaas` profile):
+//! 2. The 72,704-face request (the endstop holder subdivided 4 times, `dnaas` profile; a
+//!    284-face generated cylinder subdivided the same way without real meshes):
 //!    `dnaas submit --wait` to the embedded cluster vs `dnaas plan --local`, whole-command
 //!    wall time: the first request (cold) and the median of the later ones (distinct seeds,
 //!    so none is a cache hit; the workers keep the prepared mesh).
 //! 3. A cached grasp set read over zenoh by (mesh hash, params hash) and by mesh hash
 //!    (list, then set): p50 and p99 of `--reads` reads.
-//! 4. With `--dataset`: the shared meshes plus `--parts` generated parts through
-//!    `dnaas submit DIR --wait --out-dir OUT` against a coordinator with 1, 2 and 4 worker
-//!    processes: meshes per minute and grasps per second, then the same batch again (every
-//!    mesh answered from the cache).
+//! 4. With `--dataset`: the shared meshes (when there are any) plus `--parts` generated
+//!    parts through `dnaas submit DIR --wait --out-dir OUT` against a coordinator with 1, 2
+//!    and 4 worker processes: meshes per minute and grasps per second, then the same batch
+//!    again (every mesh answered from the cache).
 //!
 //! Binaries are taken from the same folder as this one (`cargo build --release --workspace`).
 
@@ -23,7 +24,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use dnaas_tests::{Cluster, read_set};
 use planner::mesh::{LoadOptions, MeshHash, load};
-use planner::shapes::subdivide;
+use planner::shapes::{bench_cylinder, subdivide};
 use protocol::msg::{GraspsReply, JobState, StatusReply, Submission, SubmitReply};
 use protocol::session::{Program, SessionSpec, resolve};
 use protocol::{JobId, KeySpace, ParamsHash, rpc};
@@ -31,9 +32,10 @@ use protocol::{JobId, KeySpace, ParamsHash, rpc};
 /// Queue, embedded-cluster and cached-read benchmarks.
 #[derive(Debug, Parser)]
 struct Args {
-    /// Folder holding dnaas_endstop_holder.obj.
-    #[arg(long, default_value = "../shared/meshes")]
-    meshes: PathBuf,
+    /// Folder holding dnaas_endstop_holder.obj and the dataset's real meshes (default:
+    /// ../shared/meshes when present, otherwise generated parts only).
+    #[arg(long)]
+    meshes: Option<PathBuf>,
     /// Tasks of each no-op job.
     #[arg(long, default_value_t = 20_000)]
     noop_tasks: u32,
@@ -201,20 +203,25 @@ async fn submit_noop(s: &zenoh::Session, keys: &KeySpace, tasks: u32) -> Result<
     }
 }
 
-fn write_72k(meshes: &Path, out: &Path) -> Result<()> {
-    let path = meshes.join("dnaas_endstop_holder.obj");
-    let bytes = std::fs::read(&path).with_context(|| {
-        format!("{} (run from the project root with ../shared beside it)", path.display())
-    })?;
-    let mut mesh = load(&bytes, &LoadOptions::default())?.mesh;
+/// Writes the 72,704-face mesh; returns what it is (the endstop, or its generated stand-in).
+fn write_72k(meshes: Option<&Path>, out: &Path) -> Result<&'static str> {
+    let (mut mesh, what) = match meshes {
+        Some(dir) => {
+            let path = dir.join("dnaas_endstop_holder.obj");
+            let bytes = std::fs::read(&path)
+                .with_context(|| format!("cannot read {} (--meshes DIR)", path.display()))?;
+            (load(&bytes, &LoadOptions::default())?.mesh, "endstop holder")
+        }
+        None => (bench_cylinder(), "generated 284-face cylinder (no real meshes)"),
+    };
     for _ in 0..4 {
         mesh = subdivide(&mesh);
     }
     if mesh.faces.len() != 72_704 {
-        bail!("subdivided endstop has {} faces, not 72,704", mesh.faces.len());
+        bail!("subdivided {what} has {} faces, not 72,704", mesh.faces.len());
     }
     std::fs::write(out, mesh.to_obj())?;
-    Ok(())
+    Ok(what)
 }
 
 fn timed(cmd: &mut Command) -> Result<f64> {
@@ -229,7 +236,7 @@ fn timed(cmd: &mut Command) -> Result<f64> {
 async fn plan_runs(args: &Args, out: &Out) -> Result<()> {
     let mut c = Cluster::new();
     let mesh = c.path("endstop_72704.obj");
-    write_72k(&args.meshes, &mesh)?;
+    let what = write_72k(meshes_dir(args)?.as_deref(), &mesh)?;
     c.start_coordinator(&["--workers", "2"]);
     let dnaas = dnaas_tests::bin("dnaas");
     let (mut local, mut cluster) = (Vec::new(), Vec::new());
@@ -268,7 +275,7 @@ async fn plan_runs(args: &Args, out: &Out) -> Result<()> {
     // first time: it is parsed by the client, the coordinator and each worker); later ones
     // reuse the workers' prepared-mesh cache, as repeated requests on one part do.
     let (l0, k0) = (local[0], cluster[0]);
-    out.text("## 72,704-face endstop holder, dnaas profile (whole command, seconds)\n");
+    out.text(format!("## 72,704 faces: {what}, dnaas profile (whole command, seconds)\n"));
     out.text(
         "| request | plan --local (2 threads) | submit --wait (embedded, 2 workers) | cluster / local |",
     );
@@ -371,15 +378,18 @@ fn generated_part(i: usize) -> planner::mesh::Mesh {
     }
 }
 
-/// The dataset folder: every shared `.obj` mesh and `parts` generated ones.
-fn write_dataset(meshes: &Path, parts: usize, dir: &Path) -> Result<usize> {
+/// The dataset folder: every `.obj` mesh of `meshes` (if any) and `parts` generated ones.
+fn write_dataset(meshes: Option<&Path>, parts: usize, dir: &Path) -> Result<usize> {
     std::fs::create_dir_all(dir)?;
     let mut n = 0;
-    let mut shared: Vec<PathBuf> = std::fs::read_dir(meshes)
-        .with_context(|| format!("{} (run from the project root)", meshes.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "obj"))
-        .collect();
+    let mut shared: Vec<PathBuf> = match meshes {
+        Some(m) => std::fs::read_dir(m)
+            .with_context(|| format!("cannot list {}", m.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "obj"))
+            .collect(),
+        None => Vec::new(),
+    };
     shared.sort();
     for p in &shared {
         std::fs::copy(p, dir.join(p.file_name().context("file name")?))?;
@@ -411,7 +421,7 @@ fn read_index(path: &Path) -> Result<([usize; 3], u64)> {
 
 async fn dataset_runs(args: &Args, out: &Out) -> Result<()> {
     let data = tempfile::tempdir()?;
-    let n = write_dataset(&args.meshes, args.parts, data.path())?;
+    let n = write_dataset(meshes_dir(args)?.as_deref(), args.parts, data.path())?;
     out.text(format!(
         "## Dataset: {n} meshes ({} shared, {} generated) through `dnaas submit DIR --wait \
          --out-dir OUT` (whole command)\n",
@@ -467,7 +477,13 @@ async fn dataset_runs(args: &Args, out: &Out) -> Result<()> {
     Ok(())
 }
 
+/// The real meshes' folder, or `None` for generated parts only.
+fn meshes_dir(args: &Args) -> Result<Option<PathBuf>> {
+    protocol::cli::bench_meshes(args.meshes.as_deref()).map_err(anyhow::Error::msg)
+}
+
 #[tokio::main(flavor = "multi_thread")]
+
 async fn main() -> Result<()> {
     let args = Args::parse();
     let out = Out { json: args.json };

@@ -1,0 +1,399 @@
+//! Antipodal grasp sampling on the triangle mesh (reference §6.3, DNaaS's mesh sampler), in
+//! one of two ways ([`ContactSearch`]):
+//!
+//! - `farthest-hit` (`default` profile): a round draws `surface_points` points uniformly by
+//!   area. At each point a direction inside the friction cone about the inward normal is drawn
+//!   (radially, as Dex-Net does, or uniformly in solid angle); the line from the point along
+//!   that direction is intersected with the mesh and the farthest hit within the gripper
+//!   opening is the second contact, exactly on the surface with its face's normal. A pair is
+//!   kept when both contact normals lie inside the sampling friction cone about the grasp line.
+//! - `snap-to-samples` (`dnaas` profile): the round's points are spread evenly ([`even`]) and
+//!   the second contact is snapped to the nearest of them ([`snap`]), as DNaaS did.
+//!
+//! Chunking: a chunk is a range of surface-point indices of one round. Every point draws from
+//! its own stream `(seed, stage, round, point)` (the even samples from one stream of the
+//! round, rebuilt identically by every chunk), so results do not depend on the chunking;
+//! [`merge_round`] consumes candidates in point order; [`merge_chunk`] does the same for one
+//! chunk and returns what it kept (the chunk's compact stored form in the coordinator).
+
+mod even;
+mod snap;
+
+use std::ops::Range;
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::grasp::{Grasp, grasp_distance};
+use crate::math::{Point3, Vec3, dexnet_perpendicular};
+use crate::object::{Hit, ObjectModel};
+use crate::params::{ConeSampling, ContactSearch, PlanParams, Settings};
+use crate::sample::even::EvenSamples;
+use crate::seed::{Stage, rng_for};
+
+/// A sampled antipodal pair, tagged with where it came from (for ordering).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Sampling round.
+    pub round: u32,
+    /// Surface point index within the round.
+    pub point: u64,
+    /// Direction index at that point.
+    pub sub: u32,
+    /// The grasp.
+    pub grasp: Grasp,
+}
+
+/// Area-weighted face table for uniform surface sampling.
+#[derive(Debug, Clone)]
+pub struct SurfaceTable {
+    cumulative: Vec<f64>,
+}
+
+impl SurfaceTable {
+    /// Builds the cumulative area table of `object`.
+    pub fn new(object: &ObjectModel) -> SurfaceTable {
+        let mut acc = 0.0;
+        let cumulative = object
+            .areas()
+            .iter()
+            .map(|a| {
+                acc += a;
+                acc
+            })
+            .collect();
+        SurfaceTable { cumulative }
+    }
+
+    /// Total surface area.
+    pub fn total(&self) -> f64 {
+        self.cumulative.last().copied().unwrap_or(0.0)
+    }
+
+    /// Face containing the area coordinate `u` in `[0, total)`.
+    fn face(&self, u: f64) -> u32 {
+        let i = self.cumulative.partition_point(|&c| c <= u);
+        i.min(self.cumulative.len().saturating_sub(1)) as u32
+    }
+
+    /// A point drawn uniformly by area (three draws of `rng`) and its face.
+    pub(crate) fn draw(&self, object: &ObjectModel, rng: &mut impl Rng) -> (u32, Point3) {
+        let face = self.face(rng.random::<f64>() * self.total());
+        let (mut u, mut v) = (rng.random::<f64>(), rng.random::<f64>());
+        if u + v > 1.0 {
+            (u, v) = (1.0 - u, 1.0 - v);
+        }
+        (face, object.surface_point(face, u, v))
+    }
+}
+
+/// Sampling friction coefficient of `round` (grows when a round finds too few grasps).
+pub fn sampling_friction(settings: &Settings, round: u32) -> f64 {
+    settings.sampling_friction + settings.sampling_friction_increment * round as f64
+}
+
+/// Samples the surface points `range` of `round`; returns the candidates in point order.
+/// (Builds the round's shared state first: callers with several chunks of one round build a
+/// [`SampleRound`] once instead.)
+pub fn sample_chunk(
+    object: &ObjectModel,
+    table: &SurfaceTable,
+    params: &PlanParams,
+    settings: &Settings,
+    round: u32,
+    range: Range<u64>,
+) -> Vec<Candidate> {
+    SampleRound::new(object, table, params, settings, round).chunk(range)
+}
+
+/// What every chunk of one sampling round shares: the round's sampling friction and, for the
+/// snapping sampler, the round's even samples (drawn once from the round's stream).
+pub struct SampleRound<'a> {
+    object: &'a ObjectModel,
+    table: &'a SurfaceTable,
+    params: &'a PlanParams,
+    settings: &'a Settings,
+    round: u32,
+    mu: f64,
+    even: Option<EvenSamples>,
+}
+
+impl<'a> SampleRound<'a> {
+    /// The shared state of `round`.
+    pub fn new(
+        object: &'a ObjectModel,
+        table: &'a SurfaceTable,
+        params: &'a PlanParams,
+        settings: &'a Settings,
+        round: u32,
+    ) -> SampleRound<'a> {
+        let even = (settings.contact_search == ContactSearch::SnapToSamples && table.total() > 0.0)
+            .then(|| EvenSamples::draw(object, table, params.seed, round, settings.surface_points));
+        let mu = sampling_friction(settings, round);
+        SampleRound { object, table, params, settings, round, mu, even }
+    }
+
+    /// Samples the surface points `range` of the round; the candidates in point order.
+    pub fn chunk(&self, range: Range<u64>) -> Vec<Candidate> {
+        let (object, params, settings, round, mu) =
+            (self.object, self.params, self.settings, self.round, self.mu);
+        let width = params.gripper.width;
+        let mut out = Vec::new();
+        if self.table.total() <= 0.0 {
+            return out;
+        }
+        if let Some(samples) = &self.even {
+            let end = range.end.min(samples.points.len() as u64);
+            for point in range.start.min(end)..end {
+                let mut rng = rng_for(params.seed, Stage::Antipodal, round, point);
+                for sub in 0..settings.samples_per_point as u32 {
+                    let i = point as u32;
+                    snap::pairs_at(object, samples, i, round, sub, &mut rng, mu, width, &mut out);
+                }
+            }
+            return out;
+        }
+        let cos_limit = mu.atan().cos();
+        for point in range {
+            let mut rng = rng_for(params.seed, Stage::SurfacePoint, round, point);
+            let (face, p) = self.table.draw(object, &mut rng);
+            let n = object.normal(face);
+            if n == Vec3::zeros() {
+                continue;
+            }
+            let d = -n;
+            let t1 = dexnet_perpendicular(&d);
+            let t2 = d.cross(&t1);
+            for sub in 0..settings.samples_per_point as u32 {
+                let phi = rng.random::<f64>() * std::f64::consts::TAU;
+                let dir = match settings.cone_sampling {
+                    ConeSampling::Radial => {
+                        let r = rng.random::<f64>() * mu;
+                        (d + (t1 * phi.cos() + t2 * phi.sin()) * r).normalize()
+                    }
+                    ConeSampling::SolidAngle => {
+                        let c = cos_limit + (1.0 - cos_limit) * rng.random::<f64>();
+                        let s = (1.0 - c * c).max(0.0).sqrt();
+                        d * c + (t1 * phi.cos() + t2 * phi.sin()) * s
+                    }
+                };
+                if let Some(g) = pair_along(object, &p, &n, &dir, width, cos_limit) {
+                    out.push(Candidate { round, point, sub, grasp: g });
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The second contact along `p + t·dir`: the farthest surface hit with `t < width`; the pair
+/// is returned when both normals lie within the sampling cone about the grasp line.
+fn pair_along(
+    object: &ObjectModel,
+    p: &Point3,
+    n_p: &Vec3,
+    dir: &Vec3,
+    width: f64,
+    cos_limit: f64,
+) -> Option<Grasp> {
+    let (dist, hit) = farthest_hit(object, p, dir, width)?;
+    if dist <= 10.0 * hit_skip(width) {
+        return None;
+    }
+    let q = hit.point;
+    let axis = (q - p) / dist;
+    // Inward normal at p is -n_p, jaw travels along +axis; at q, inward -n_q, jaw along -axis.
+    if (-n_p).dot(&axis) < cos_limit || hit.normal.dot(&axis) < cos_limit {
+        return None;
+    }
+    Some(Grasp {
+        center: nalgebra::center(p, &q),
+        axis,
+        width,
+        contacts: [*p, q],
+        normals: [*n_p, hit.normal],
+    })
+}
+
+/// Hits followed along a line, at most (a line through a finer comb stops there).
+const MAX_HITS: usize = 64;
+
+/// How far past a hit the next cast starts (so the face just left is not hit again).
+fn hit_skip(reach: f64) -> f64 {
+    1e-6 * reach.max(1e-3)
+}
+
+/// The farthest surface hit along `p + t·dir`, `0 < t < reach`, and its `t`, walking the
+/// hits in order (the face `p` lies on is skipped).
+pub(crate) fn farthest_hit(
+    object: &ObjectModel,
+    p: &Point3,
+    dir: &Vec3,
+    reach: f64,
+) -> Option<(f64, Hit)> {
+    let skip = hit_skip(reach);
+    let mut t = skip;
+    let mut last = None;
+    for _ in 0..MAX_HITS {
+        let Some(hit) = object.cast(&(p + dir * t), dir, reach - t) else { break };
+        let at = t + hit.distance;
+        if at >= reach {
+            break;
+        }
+        last = Some((at, hit));
+        t = at + skip;
+    }
+    last
+}
+
+/// Greedy coverage pruning: appends to `kept` each candidate at grasp distance at least
+/// `grasp_dist_thresh` from every grasp already kept, in the given order, until `kept`
+/// holds `target` grasps. Returns how many were added.
+pub fn merge_round(
+    kept: &mut Vec<Grasp>,
+    candidates: impl IntoIterator<Item = Candidate>,
+    settings: &Settings,
+    target: usize,
+) -> usize {
+    let before = kept.len();
+    prune(kept, candidates, settings, target, |_| {});
+    kept.len() - before
+}
+
+/// [`merge_round`] of one chunk: the same decisions, and returns the candidates it kept, in
+/// order. The merge is a sequential greedy loop, so merging the chunks of a round one after
+/// another in chunk order equals one [`merge_round`] over all of them; and merging only the
+/// returned candidates into the same pool keeps every one of them again (a rejected
+/// candidate never changed the pool), so they stand in for the whole chunk.
+pub fn merge_chunk(
+    kept: &mut Vec<Grasp>,
+    candidates: impl IntoIterator<Item = Candidate>,
+    settings: &Settings,
+    target: usize,
+) -> Vec<Candidate> {
+    let mut taken = Vec::new();
+    prune(kept, candidates, settings, target, |c| taken.push(c));
+    taken
+}
+
+/// The decision code of both merges: `on_keep` sees each candidate appended to `kept`.
+fn prune(
+    kept: &mut Vec<Grasp>,
+    candidates: impl IntoIterator<Item = Candidate>,
+    settings: &Settings,
+    target: usize,
+    mut on_keep: impl FnMut(Candidate),
+) {
+    for c in candidates {
+        if kept.len() >= target {
+            break;
+        }
+        let g = c.grasp;
+        let far = kept.iter().all(|k| {
+            grasp_distance(&k.center, &k.axis, &g.center, &g.axis, settings.grasp_dist_alpha)
+                >= settings.grasp_dist_thresh
+        });
+        if far {
+            kept.push(g);
+            on_keep(c);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Profile;
+    use crate::shapes::cuboid;
+
+    fn setup(profile: Profile) -> (ObjectModel, SurfaceTable, PlanParams, Settings) {
+        let object = ObjectModel::new(&cuboid(0.02, 0.04, 0.1)).unwrap();
+        let table = SurfaceTable::new(&object);
+        let params = PlanParams { profile, seed: 11, ..PlanParams::default() };
+        let settings = params.settings();
+        (object, table, params, settings)
+    }
+
+    #[test]
+    fn box_candidates_are_antipodal_pairs_on_the_surface() {
+        for profile in [Profile::Dnaas, Profile::Default] {
+            let (object, table, params, settings) = setup(profile);
+            let c = sample_chunk(&object, &table, &params, &settings, 0, 0..500);
+            assert!(c.len() > 100, "{profile:?}: only {} candidates", c.len());
+            let cos = sampling_friction(&settings, 0).atan().cos();
+            for cand in &c {
+                let g = cand.grasp;
+                assert!((g.axis.norm() - 1.0).abs() < 1e-9);
+                assert!(g.contact_width() < params.gripper.width);
+                for (p, n) in g.contacts.iter().zip(g.normals) {
+                    // On the box surface: one coordinate at its half-extent.
+                    let h = [0.01, 0.02, 0.05];
+                    let on = (0..3).any(|i| (p[i].abs() - h[i]).abs() < 1e-6);
+                    assert!(on, "{p:?} is not on the box");
+                    assert!((n.norm() - 1.0).abs() < 1e-9);
+                }
+                assert!((g.contacts[1] - g.contacts[0]).dot(&g.axis) > 0.0, "axis 0 → 1");
+                if settings.contact_search == ContactSearch::FarthestHit {
+                    assert!((-g.normals[0]).dot(&g.axis) >= cos - 1e-12);
+                    assert!(g.normals[1].dot(&g.axis) >= cos - 1e-12);
+                } else {
+                    // DNaaS's test takes the normals unsigned.
+                    assert!(g.normals[0].dot(&g.axis).abs() > cos);
+                    assert!(g.normals[1].dot(&g.axis).abs() > cos);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn snapped_pairs_join_even_samples_and_thin_out_across_thin_walls() {
+        use crate::sample::even::EvenSamples;
+        // 4 cm square plates: their area gives a sample spacing of about 0.47 mm.
+        let params = PlanParams { profile: Profile::Dnaas, seed: 5, ..PlanParams::default() };
+        let settings = params.settings();
+        let across = |thickness: f64| {
+            let object = ObjectModel::new(&cuboid(0.04, 0.04, thickness)).unwrap();
+            let table = SurfaceTable::new(&object);
+            let samples = EvenSamples::draw(&object, &table, 5, 0, settings.surface_points);
+            let n = samples.points.len() as u64;
+            let c = sample_chunk(&object, &table, &params, &settings, 0, 0..n);
+            for cand in &c {
+                for p in cand.grasp.contacts {
+                    assert!(samples.points.contains(&p), "{p:?} is not an even sample");
+                }
+            }
+            c.iter().filter(|k| k.grasp.axis.z.abs() > 0.9).count()
+        };
+        // Across a 0.1 mm wall the nearest sample to the far side's hit is mostly the near
+        // side's own: few pairs survive. Across 1 cm every far-side hit has a sample close by.
+        let (thin, thick) = (across(0.0001), across(0.01));
+        assert!(thick > 1000, "{thick} pairs across the 1 cm plate");
+        assert!(thin * 4 < thick, "{thin} pairs across 0.1 mm, {thick} across 1 cm");
+    }
+
+    #[test]
+    fn chunking_does_not_change_candidates() {
+        let (object, table, params, settings) = setup(Profile::Default);
+        let whole = sample_chunk(&object, &table, &params, &settings, 0, 0..300);
+        let mut parts = Vec::new();
+        for r in [0..7, 7..150, 150..151, 151..300] {
+            parts.extend(sample_chunk(&object, &table, &params, &settings, 0, r));
+        }
+        assert_eq!(whole, parts);
+    }
+
+    #[test]
+    fn pruning_keeps_grasps_apart_and_stops_at_target() {
+        let (object, table, params, settings) = setup(Profile::Dnaas);
+        let c = sample_chunk(&object, &table, &params, &settings, 0, 0..2000);
+        let mut kept = Vec::new();
+        merge_round(&mut kept, c, &settings, 40);
+        assert_eq!(kept.len(), 40);
+        for (i, a) in kept.iter().enumerate() {
+            for b in &kept[i + 1..] {
+                let d = grasp_distance(&a.center, &a.axis, &b.center, &b.axis, 0.005);
+                assert!(d >= settings.grasp_dist_thresh);
+            }
+        }
+    }
+}

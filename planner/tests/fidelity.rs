@@ -1,0 +1,272 @@
+//! The `dnaas` profile's grasps against the real DNaaS service's stored grasps
+//! (`../shared/meshes/dnaas_reference/<name>/grasps`: 100 candidates each, `metric_score`
+//! -1 for a grasp in collision), reference §13.5. On all 11 objects, 3 seeds pooled,
+//! collision-free grasps only, four checks:
+//! 1. the robust-epsilon distributions agree: two-sample Kolmogorov-Smirnov p >= 0.01;
+//! 2. the median quality is within [0.67, 1.5] x DNaaS's;
+//! 3. the collision-free fraction of the candidates is within 0.17 of DNaaS's;
+//! 4. at most 10 % of the grasps have quality exactly 0 (DNaaS: at most 8 % on every one).
+//!
+//! The table is printed (`cargo test -p planner --test fidelity -- --nocapture`). Two checks
+//! do not hold yet ([`KNOWN_GAPS`]); every other one must.
+
+#[path = "support/shared.rs"]
+mod shared;
+
+use planner::mesh::{LoadOptions, load};
+use planner::params::{PlanParams, Profile};
+use planner::pipeline::local::{Chunking, plan, sample_pool};
+use planner::pipeline::{PreparedMesh, prepare};
+
+/// The 11 objects and the gripper opening DNaaS planned each with.
+const OBJECTS: [(&str, f64); 11] = [
+    ("bar_clamp", 0.06),
+    ("endstop_holder", 0.05),
+    ("gearbox", 0.05),
+    ("mount1", 0.05),
+    ("nozzle", 0.05),
+    ("part1", 0.05),
+    ("pawn", 0.05),
+    ("pipe_connector", 0.05),
+    ("spray", 0.05),
+    ("turbine_housing", 0.05),
+    ("vase", 0.05),
+];
+const SEEDS: [u64; 3] = [1, 2, 3];
+
+/// The checks (0 KS, 1 median, 2 free fraction, 3 zeros) that do not hold yet, with what was
+/// measured: the test requires exactly these to fail, so a gap that closes must leave this
+/// list, and any other check that stops holding fails the test.
+/// - bar_clamp median: 0.66 x DNaaS's (needs 0.67); DNaaS's 22 free grasps have a median
+///   contact width of 5.2 cm where ours have 4.0 cm.
+/// - turbine_housing zeros: 13 % (needs <= 10 %): pairs about 3 mm across small features that
+///   every perturbation of the grasp centre (2.5 mm) misses; DNaaS has 13 free grasps, none 0.
+const KNOWN_GAPS: [(&str, usize); 2] = [("bar_clamp", 1), ("turbine_housing", 3)];
+
+/// DNaaS's stored candidates: the collision-free qualities and the candidate count.
+fn reference(name: &str) -> Option<(Vec<f64>, usize)> {
+    let dir = shared::shared_meshes("fidelity")?;
+    let path = dir.join(format!("dnaas_reference/{name}/grasps"));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let scores: Vec<f64> = list.iter().map(|g| g["metric_score"].as_f64().unwrap()).collect();
+    let free = scores.iter().copied().filter(|&s| s >= 0.0).collect();
+    Some((free, scores.len()))
+}
+
+/// Ours over the seeds: the grasps' qualities, the candidates sampled and the free ones.
+fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize)> {
+    let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj"))?;
+    let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
+    let (mut qualities, mut candidates, mut free) = (Vec::new(), 0, 0);
+    for seed in SEEDS {
+        // The shared files are DNaaS's processed meshes: their COM is the origin by
+        // construction (see dnaas_profile_centres_the_mesh_as_dnaas_did for the vase).
+        let mut params = PlanParams {
+            profile: Profile::Dnaas,
+            seed,
+            com: Some([0.0; 3]),
+            ..PlanParams::default()
+        };
+        params.gripper.width = width;
+        let set = plan(&prepared, &params, Chunking::default(), |_| {}).unwrap();
+        candidates += sample_pool(&prepared, &params, Chunking::default()).len();
+        free += set.grasps.len();
+        qualities.extend(set.grasps.iter().map(|g| g.quality.mean));
+    }
+    Some((qualities, candidates, free))
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+/// Two-sample Kolmogorov-Smirnov: the statistic D and its asymptotic p-value, the
+/// Kolmogorov distribution's tail at `sqrt(n m / (n + m)) D` (scipy's `method='asymp'`).
+fn ks(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let (mut a, mut b) = (a.to_vec(), b.to_vec());
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    let (n, m) = (a.len() as f64, b.len() as f64);
+    let (mut i, mut j, mut d) = (0, 0, 0.0f64);
+    while i < a.len() && j < b.len() {
+        let x = a[i].min(b[j]);
+        while i < a.len() && a[i] <= x {
+            i += 1;
+        }
+        while j < b.len() && b[j] <= x {
+            j += 1;
+        }
+        d = d.max((i as f64 / n - j as f64 / m).abs());
+    }
+    let ne = n * m / (n + m);
+    let lambda = ne.sqrt() * d;
+    let mut p = 0.0;
+    for k in 1..=100 {
+        let k = k as f64;
+        let term = 2.0 * (-1f64).powf(k - 1.0) * (-2.0 * k * k * lambda * lambda).exp();
+        p += term;
+        if term.abs() < 1e-12 {
+            break;
+        }
+    }
+    (d, if lambda < 0.3 { 1.0 } else { p.clamp(0.0, 1.0) })
+}
+
+#[test]
+fn ks_matches_known_values() {
+    // Identical samples: D = 0, p = 1; disjoint ones: D = 1, p ~ 0.
+    let a: Vec<f64> = (0..50).map(|i| i as f64).collect();
+    assert_eq!(ks(&a, &a), (0.0, 1.0));
+    let b: Vec<f64> = (100..150).map(|i| i as f64).collect();
+    let (d, p) = ks(&a, &b);
+    assert_eq!(d, 1.0);
+    assert!(p < 1e-10, "{p}");
+    // scipy.stats.ks_2samp([0..9], [5..14]), method='asymp': D = 0.5, p = 0.1641.
+    let x: Vec<f64> = (0..10).map(f64::from).collect();
+    let y: Vec<f64> = (5..15).map(f64::from).collect();
+    let (d, p) = ks(&x, &y);
+    assert_eq!(d, 0.5);
+    assert!((p - 0.1641).abs() < 1e-3, "{p}");
+}
+
+#[test]
+fn dnaas_profile_grasps_match_the_real_service() {
+    if shared::shared_meshes("dnaas profile fidelity").is_none() {
+        return;
+    }
+    println!("| object | KS p | median ours / DNaaS | free ours / DNaaS | quality 0 | checks |");
+    println!("|---|---|---|---|---|---|");
+    let mut failed = Vec::new();
+    for (name, width) in OBJECTS {
+        let (Some((theirs, total)), Some((q, candidates, free))) =
+            (reference(name), ours(name, width))
+        else {
+            return;
+        };
+        let (_, p) = ks(&q, &theirs);
+        let ratio = median(&q) / median(&theirs);
+        let (f_ours, f_theirs) =
+            (free as f64 / candidates as f64, theirs.len() as f64 / total as f64);
+        let zeros = q.iter().filter(|&&v| v == 0.0).count() as f64 / q.len().max(1) as f64;
+        let checks = [
+            p >= 0.01,
+            (0.67..=1.5).contains(&ratio),
+            (f_ours - f_theirs).abs() <= 0.17,
+            zeros <= 0.10,
+        ];
+        let marks: String = checks.iter().map(|&c| if c { 'y' } else { 'n' }).collect();
+        println!(
+            "| {name} | {p:.3} | {:.5} / {:.5} = {ratio:.2} | {f_ours:.2} / {f_theirs:.2} | {:.0} % | {marks} |",
+            median(&q),
+            median(&theirs),
+            zeros * 100.0
+        );
+        for (i, &held) in checks.iter().enumerate() {
+            let known_gap = KNOWN_GAPS.contains(&(name, i));
+            if held == known_gap {
+                let what = if held { "now holds: remove it from KNOWN_GAPS" } else { "fails" };
+                failed.push(format!("{name} check {i} {what} ({marks})"));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "checks (0 KS, 1 median, 2 free, 3 zeros): {}", failed.join(", "));
+}
+
+/// The `p` quantile of `v` (nearest rank, as `dnaas-fig5` reports it).
+fn quantile(v: &[f64], p: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let i = ((s.len() as f64 * p).ceil() as usize).clamp(1, s.len().max(1)) - 1;
+    s.get(i).copied().unwrap_or(f64::NAN)
+}
+
+/// The DNaaS paper's Fig. 5 (drawn by `dnaas-fig5`): on the spray bottle a wider opening
+/// shifts the robust-quality distribution right; the median and the 90th percentile grow
+/// from 2 to 4 to 6 cm (seeds 1 to 5 pooled, as the figure pools them).
+#[test]
+fn fig5_quality_grows_with_the_opening() {
+    let Some(bytes) = shared::read_shared_mesh("dnaas_spray.obj") else { return };
+    let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
+    let mut stats = Vec::new();
+    for width in [0.02, 0.04, 0.06] {
+        let mut q = Vec::new();
+        for seed in 1..=5 {
+            let mut params = PlanParams { profile: Profile::Dnaas, seed, ..PlanParams::default() };
+            params.gripper.width = width;
+            let set = plan(&prepared, &params, Chunking::default(), |_| {}).unwrap();
+            q.extend(set.grasps.iter().map(|g| g.quality.mean));
+        }
+        let (m, p90) = (quantile(&q, 0.5), quantile(&q, 0.9));
+        println!("opening {width} m: {} grasps, median {m:.5}, p90 {p90:.5}", q.len());
+        assert!(q.len() >= 20, "{width} m: only {} grasps", q.len());
+        stats.push((width, m, p90));
+    }
+    for w in stats.windows(2) {
+        assert!(w[1].1 > w[0].1, "median does not grow from {} to {} m: {stats:?}", w[0].0, w[1].0);
+        assert!(w[1].2 > w[0].2, "p90 does not grow from {} to {} m: {stats:?}", w[0].0, w[1].0);
+    }
+}
+
+/// Reference §2.1 step 5: DNaaS moved every mesh so that its centre of mass is the origin.
+/// The shared files are its output, so the `dnaas` profile's COM of each must be the origin:
+/// within 1 µm on the ten consistently wound ones. The vase is wound inconsistently: the
+/// cone sum DNaaS used is then not translation-equivariant, so recomputing it from the
+/// already moved file does not give back the origin (the repaired mesh's COM is 11 mm off);
+/// its stored poses match the origin, which is why the fidelity checks pass the origin.
+/// And a part as shipped is centred: the YCB sugar box gets its six resting poses, the same
+/// box 10 cm away the same ones, its COM 10 cm away.
+#[test]
+fn dnaas_profile_centres_the_mesh_as_dnaas_did() {
+    if shared::shared_meshes("dnaas profile centre of mass").is_none() {
+        return;
+    }
+    let params = PlanParams { profile: Profile::Dnaas, ..PlanParams::default() };
+    let prep = |bytes: &[u8]| {
+        let prepared = PreparedMesh::new(load(bytes, &LoadOptions::default()).unwrap()).unwrap();
+        prepare(&prepared, &params).unwrap()
+    };
+    for (name, _) in OBJECTS {
+        let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj")).unwrap();
+        let com = prep(&bytes).com;
+        let off = com.iter().map(|c| c * c).sum::<f64>().sqrt();
+        if name == "vase" {
+            assert!(off > 0.005, "vase: COM {com:?} (the inconsistent winding moved it)");
+        } else {
+            assert!(off < 1e-6, "{name}: COM {com:?} is not the origin");
+        }
+    }
+    let Some(bytes) = shared::read_shared_mesh("ycb_004_sugar_box_textured.obj") else { return };
+    let shipped = prep(&bytes);
+    assert_eq!(shipped.poses.len(), 6, "{:?}", shipped.poses);
+    assert!(shipped.poses[0].probability < 0.5, "{:?}", shipped.poses[0]);
+    let text = String::from_utf8(bytes).unwrap();
+    let moved: String = text
+        .lines()
+        .map(|l| match l.strip_prefix("v ") {
+            Some(rest) => {
+                let v: Vec<f64> = rest.split_whitespace().map(|t| t.parse().unwrap()).collect();
+                format!("v {} {} {}\n", v[0] + 0.1, v[1], v[2])
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    let moved = prep(moved.as_bytes());
+    assert!((moved.com[0] - shipped.com[0] - 0.1).abs() < 1e-9);
+    assert_eq!(moved.poses.len(), shipped.poses.len());
+    for (a, b) in moved.poses.iter().zip(&shipped.poses) {
+        assert!((a.probability - b.probability).abs() < 1e-9, "{a:?} vs {b:?}");
+        for (ra, rb) in a.rotation.iter().zip(&b.rotation) {
+            for (x, y) in ra.iter().zip(rb) {
+                assert!((x - y).abs() < 1e-9, "{a:?} vs {b:?}");
+            }
+        }
+    }
+}
