@@ -5,10 +5,12 @@
 //! `n` kept are the samples. Each sample carries the normal of the face it was drawn on.
 //!
 //! Every chunk of a round rebuilds the same set from one random stream of the round, so the
-//! set never depends on the chunking.
+//! set never depends on the chunking; [`EvenCache`] keeps the last few sets of a mesh so that
+//! the chunks of one round in one process draw it once.
 
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::{Arc, Mutex};
 
 use crate::math::{Point3, Vec3};
 use crate::object::ObjectModel;
@@ -20,6 +22,59 @@ const OVERSAMPLE: usize = 3;
 
 /// The stream index of a round's whole draw (per-point streams use `0..n`).
 const ROUND_STREAM: u64 = u64::MAX;
+
+/// Sets kept per mesh (a round's sample tasks arrive together; a job has a few rounds).
+const CACHED_SETS: usize = 8;
+
+/// What a set of even samples is drawn for: `(seed, round, count)`.
+type SetKey = (u64, u32, usize);
+
+/// The even samples drawn on one mesh, by [`SetKey`], most recent last. A set is a pure
+/// function of its key and the mesh, so a hit never changes a result.
+#[derive(Debug, Default)]
+pub(crate) struct EvenCache {
+    sets: Mutex<Vec<(SetKey, Arc<EvenSamples>)>>,
+}
+
+impl Clone for EvenCache {
+    fn clone(&self) -> EvenCache {
+        let sets = self.sets.lock().map(|s| s.clone()).unwrap_or_default();
+        EvenCache { sets: Mutex::new(sets) }
+    }
+}
+
+impl EvenCache {
+    /// The samples of `round` for `seed` on `object` (whose table is `table`), drawn on the
+    /// first request. Drawing happens outside the lock; two callers racing on one key both
+    /// draw the same set and one copy is kept.
+    pub(crate) fn get(
+        &self,
+        object: &ObjectModel,
+        table: &SurfaceTable,
+        seed: u64,
+        round: u32,
+        count: usize,
+    ) -> Arc<EvenSamples> {
+        let key = (seed, round, count);
+        let find = |sets: &[(SetKey, Arc<EvenSamples>)]| {
+            sets.iter().find(|(k, _)| *k == key).map(|(_, s)| Arc::clone(s))
+        };
+        if let Some(s) = self.sets.lock().ok().and_then(|sets| find(&sets)) {
+            return s;
+        }
+        let drawn = Arc::new(EvenSamples::draw(object, table, seed, round, count));
+        if let Ok(mut sets) = self.sets.lock() {
+            if let Some(s) = find(&sets) {
+                return s;
+            }
+            if sets.len() >= CACHED_SETS {
+                sets.remove(0);
+            }
+            sets.push((key, Arc::clone(&drawn)));
+        }
+        drawn
+    }
+}
 
 /// One round's evenly spread samples, indexed for nearest-sample queries.
 #[derive(Debug, Clone)]
@@ -212,6 +267,22 @@ mod tests {
             );
             assert_eq!(s.nearest(&p), s.brute_nearest(&p), "at {p:?}");
         }
+    }
+
+    #[test]
+    fn the_cache_hands_out_one_set_per_key_and_forgets_the_oldest() {
+        let (object, _) = samples(10);
+        let table = SurfaceTable::new(&object);
+        let cache = EvenCache::default();
+        let a = cache.get(&object, &table, 7, 0, 300);
+        assert!(Arc::ptr_eq(&a, &cache.get(&object, &table, 7, 0, 300)));
+        assert_eq!(a.points, EvenSamples::draw(&object, &table, 7, 0, 300).points);
+        for round in 1..=CACHED_SETS as u32 {
+            cache.get(&object, &table, 7, round, 300);
+        }
+        let again = cache.get(&object, &table, 7, 0, 300);
+        assert!(!Arc::ptr_eq(&a, &again), "round 0 was the oldest of {CACHED_SETS} + 1");
+        assert_eq!(a.points, again.points);
     }
 
     #[test]

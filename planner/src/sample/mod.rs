@@ -20,6 +20,7 @@ mod even;
 mod snap;
 
 use std::ops::Range;
+use std::sync::Arc;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -44,10 +45,12 @@ pub struct Candidate {
     pub grasp: Grasp,
 }
 
-/// Area-weighted face table for uniform surface sampling.
+/// Area-weighted face table for uniform surface sampling, with the even samples of the
+/// last few rounds drawn on it (a memo: a worker's sample tasks of one round share them).
 #[derive(Debug, Clone)]
 pub struct SurfaceTable {
     cumulative: Vec<f64>,
+    even: even::EvenCache,
 }
 
 impl SurfaceTable {
@@ -62,7 +65,7 @@ impl SurfaceTable {
                 acc
             })
             .collect();
-        SurfaceTable { cumulative }
+        SurfaceTable { cumulative, even: even::EvenCache::default() }
     }
 
     /// Total surface area.
@@ -115,7 +118,7 @@ pub struct SampleRound<'a> {
     settings: &'a Settings,
     round: u32,
     mu: f64,
-    even: Option<EvenSamples>,
+    even: Option<Arc<EvenSamples>>,
 }
 
 impl<'a> SampleRound<'a> {
@@ -128,7 +131,7 @@ impl<'a> SampleRound<'a> {
         round: u32,
     ) -> SampleRound<'a> {
         let even = (settings.contact_search == ContactSearch::SnapToSamples && table.total() > 0.0)
-            .then(|| EvenSamples::draw(object, table, params.seed, round, settings.surface_points));
+            .then(|| table.even.get(object, table, params.seed, round, settings.surface_points));
         let mu = sampling_friction(settings, round);
         SampleRound { object, table, params, settings, round, mu, even }
     }
