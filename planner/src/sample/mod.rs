@@ -218,16 +218,15 @@ fn pair_along(
     })
 }
 
-/// Hits followed along a line, at most (a line through a finer comb stops there).
-const MAX_HITS: usize = 64;
-
 /// How far past a hit the next cast starts (so the face just left is not hit again).
 fn hit_skip(reach: f64) -> f64 {
     1e-6 * reach.max(1e-3)
 }
 
-/// The farthest surface hit along `p + t·dir`, `0 < t < reach`, and its `t`, walking the
-/// hits in order (the face `p` lies on is skipped).
+/// The farthest surface hit along `p + t·dir`, `skip <= t <= reach - skip`, and its `t`:
+/// one ray cast back from the far end (the first boundary it meets, from inside or outside
+/// the object, is the farthest one from `p`), so its cost does not grow with the number of
+/// walls crossed; `skip` keeps off the face `p` lies on and the far end itself.
 pub(crate) fn farthest_hit(
     object: &ObjectModel,
     p: &Point3,
@@ -235,18 +234,12 @@ pub(crate) fn farthest_hit(
     reach: f64,
 ) -> Option<(f64, Hit)> {
     let skip = hit_skip(reach);
-    let mut t = skip;
-    let mut last = None;
-    for _ in 0..MAX_HITS {
-        let Some(hit) = object.cast(&(p + dir * t), dir, reach - t) else { break };
-        let at = t + hit.distance;
-        if at >= reach {
-            break;
-        }
-        last = Some((at, hit));
-        t = at + skip;
+    if reach <= 2.0 * skip {
+        return None;
     }
-    last
+    let far = reach - skip;
+    let hit = object.cast(&(p + dir * far), &-dir, far - skip)?;
+    Some((far - hit.distance, hit))
 }
 
 /// Greedy coverage pruning: appends to `kept` each candidate at grasp distance at least
