@@ -220,10 +220,13 @@ fn assert_clear_refusal(status: u16, body: &str, what: &str) {
 }
 
 fn corrupt_copies(dir: &Path) -> Vec<PathBuf> {
+    // Only `dir`'s own (`<name>.corrupt-N`): another database beside it may have been moved
+    // aside before.
+    let own = format!("{}.corrupt", dir.file_name().unwrap().to_string_lossy());
     std::fs::read_dir(dir.parent().unwrap())
         .unwrap()
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains(".corrupt")))
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with(&own)))
         .collect()
 }
 
