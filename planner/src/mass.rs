@@ -79,18 +79,7 @@ pub fn mass_properties(mesh: &Mesh, closed: bool) -> MassProperties {
         );
     };
     let r = nalgebra::center(&lo, &hi);
-    let mut six_v = 0.0;
-    let mut first = Vec3::zeros(); // Σ d (a + b + c)
-    let mut second = Mat3::zeros(); // Σ d (aaᵀ + bbᵀ + ccᵀ + ssᵀ)
-    for f in 0..mesh.faces.len() {
-        let [a, b, c] = mesh.triangle(f).map(|p| p - r);
-        let d = a.dot(&b.cross(&c));
-        let s = a + b + c;
-        six_v += d;
-        first += d * s;
-        second +=
-            d * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
-    }
+    let (six_v, first, second) = cone_sums(mesh, &r);
     let sign = if six_v < 0.0 { -1.0 } else { 1.0 };
     let volume = six_v.abs() / 6.0;
     let about_r = second * (sign / 120.0);
@@ -121,20 +110,32 @@ pub fn mass_properties(mesh: &Mesh, closed: bool) -> MassProperties {
 /// where the origin is, and is what trimesh's `center_mass` gives (DNaaS's choice).
 pub fn cone_centroid(mesh: &Mesh) -> Option<Point3> {
     let (lo, hi) = mesh.bounds()?;
-    let mut six_v = 0.0;
-    let mut first = Vec3::zeros();
-    for f in 0..mesh.faces.len() {
-        let [a, b, c] = mesh.triangle(f).map(|p| p.coords);
-        let d = a.dot(&b.cross(&c));
-        six_v += d;
-        first += d * (a + b + c);
-    }
+    let (six_v, first, _) = cone_sums(mesh, &Point3::origin());
     let ext = hi - lo;
     let scale = (ext.x * ext.y * ext.z).abs();
     if !(six_v.abs() / 6.0 > 1e-12 * scale && six_v.is_finite()) {
         return None;
     }
     Some(Point3::from(first / (4.0 * six_v)))
+}
+
+/// The sums over the tetrahedra joining each face to `apex` (coordinates relative to it):
+/// six times the signed volume `Σ d`, `Σ d (a + b + c)` and `Σ d (aaᵀ + bbᵀ + ccᵀ + ssᵀ)`,
+/// with `d = a · (b × c)` and `s = a + b + c`.
+fn cone_sums(mesh: &Mesh, apex: &Point3) -> (f64, Vec3, Mat3) {
+    let mut six_v = 0.0;
+    let mut first = Vec3::zeros();
+    let mut second = Mat3::zeros();
+    for f in 0..mesh.faces.len() {
+        let [a, b, c] = mesh.triangle(f).map(|p| p - apex);
+        let d = a.dot(&b.cross(&c));
+        let s = a + b + c;
+        six_v += d;
+        first += d * s;
+        second +=
+            d * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+    }
+    (six_v, first, second)
 }
 
 impl MassProperties {

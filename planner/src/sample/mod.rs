@@ -12,7 +12,8 @@
 //!
 //! Chunking: a chunk is a range of surface-point indices of one round. Every point draws from
 //! its own stream `(seed, stage, round, point)` (the even samples from one stream of the
-//! round, rebuilt identically by every chunk), so results do not depend on the chunking;
+//! round, the same wherever drawn, and drawn once per process: [`SampleRound`]), so results
+//! do not depend on the chunking;
 //! [`merge_round`] consumes candidates in point order; [`merge_chunk`] does the same for one
 //! chunk and returns what it kept (the chunk's compact stored form in the coordinator).
 
@@ -170,10 +171,7 @@ impl<'a> SampleRound<'a> {
             for sub in 0..settings.samples_per_point as u32 {
                 let phi = rng.random::<f64>() * std::f64::consts::TAU;
                 let dir = match settings.cone_sampling {
-                    ConeSampling::Radial => {
-                        let r = rng.random::<f64>() * mu;
-                        (d + (t1 * phi.cos() + t2 * phi.sin()) * r).normalize()
-                    }
+                    ConeSampling::Radial => radial(&d, &t1, &t2, phi, rng.random::<f64>() * mu),
                     ConeSampling::SolidAngle => {
                         let c = cos_limit + (1.0 - cos_limit) * rng.random::<f64>();
                         let s = (1.0 - c * c).max(0.0).sqrt();
@@ -187,6 +185,11 @@ impl<'a> SampleRound<'a> {
         }
         out
     }
+}
+
+/// Dex-Net's cone direction: `d` tilted by `r` towards `cos φ t1 + sin φ t2`, unit length.
+pub(crate) fn radial(d: &Vec3, t1: &Vec3, t2: &Vec3, phi: f64, r: f64) -> Vec3 {
+    (d + (t1 * phi.cos() + t2 * phi.sin()) * r).normalize()
 }
 
 /// The second contact along `p + t·dir`: the farthest surface hit with `t < width`; the pair
@@ -218,7 +221,7 @@ fn pair_along(
     })
 }
 
-/// How far past a hit the next cast starts (so the face just left is not hit again).
+/// How far from both ends of a line a hit must be (off the face a sample lies on).
 fn hit_skip(reach: f64) -> f64 {
     1e-6 * reach.max(1e-3)
 }

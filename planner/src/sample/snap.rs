@@ -20,7 +20,7 @@ use crate::grasp::Grasp;
 use crate::math::dexnet_perpendicular;
 use crate::object::ObjectModel;
 use crate::sample::even::EvenSamples;
-use crate::sample::{Candidate, farthest_hit};
+use crate::sample::{Candidate, farthest_hit, radial};
 
 /// The pairs of sample `i` for direction draw `sub` (`rng` is the sample's own stream): the
 /// one along `+v`, then the one along `-v`.
@@ -45,8 +45,7 @@ pub(crate) fn pairs_at(
     let t1 = dexnet_perpendicular(&d);
     let t2 = d.cross(&t1);
     let phi = rng.random::<f64>() * std::f64::consts::TAU;
-    let r = rng.random::<f64>() * mu;
-    let v = (d + (t1 * phi.cos() + t2 * phi.sin()) * r).normalize();
+    let v = radial(&d, &t1, &t2, phi, rng.random::<f64>() * mu);
     let cos_limit = mu.atan().cos();
     for dir in [v, -v] {
         if let Some((_, hit)) = farthest_hit(object, &p, &dir, width) {
