@@ -73,6 +73,13 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     }
     let params = args.params.to_params().map_err(Failure::Usage)?;
     params.validate().map_err(|e| Failure::Refused(e.into()))?;
+    // One pool for the whole request: loading and indexing run on it too.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .thread_name(|i| format!("dnaas-plan-{i}"))
+        .build()
+        .context("cannot start the worker threads")
+        .map_err(Failure::Usage)?;
     let start = Instant::now();
     let bytes = read_mesh(&args.mesh, max_bytes())?;
     let opts = LoadOptions {
@@ -80,20 +87,17 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
         units: params.units,
         ..Default::default()
     };
-    let loaded = load(&bytes, &opts)
+    let loaded = pool
+        .install(|| load(&bytes, &opts))
         .with_context(|| format!("{} was refused", args.mesh.display()))
         .map_err(Failure::Refused)?;
+    drop(bytes);
     for w in &loaded.report.warnings {
         tracing::warn!("{w}");
     }
     let shown = loaded.report.warnings.clone();
-    let prepared = PreparedMesh::new(loaded).map_err(|e| Failure::Refused(e.into()))?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .thread_name(|i| format!("dnaas-plan-{i}"))
-        .build()
-        .context("cannot start the worker threads")
-        .map_err(Failure::Usage)?;
+    let prepared =
+        pool.install(|| PreparedMesh::new(loaded)).map_err(|e| Failure::Refused(e.into()))?;
     let mut marks = Vec::with_capacity(4);
     let mut set = pool
         .install(|| {

@@ -320,6 +320,8 @@ fn main() {
     use parry3d::math::Isometry;
     use parry3d::query::intersection_test;
     use parry3d::shape::ConvexPolyhedron;
+    let verts = mesh.vertices.iter().map(to_parry_point).collect();
+    let parry_mesh = parry3d::shape::TriMesh::new(verts, mesh.faces.clone()).unwrap(); // ok: a loaded mesh has faces
     let t = Instant::now();
     let mut checks = 0;
     let mut free = 0;
@@ -340,13 +342,8 @@ fn main() {
                     })
                     .collect();
                 let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap(); // ok: 16 non-coplanar points
-                intersection_test(
-                    &Isometry::identity(),
-                    &hull,
-                    &Isometry::identity(),
-                    obj.trimesh(),
-                )
-                .unwrap()
+                intersection_test(&Isometry::identity(), &hull, &Isometry::identity(), &parry_mesh)
+                    .unwrap()
             });
             free += !hit as usize;
             let ours = approach_is_free(&obj, &gripper, &g.center, &g.axis, th, &exact);

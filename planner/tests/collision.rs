@@ -332,7 +332,10 @@ fn exact_sweep_agrees_with_parry_convex_hulls() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let (mut hits, mut frees, mut buried) = (0, 0, 0);
     for half in [Vec3::new(0.01, 0.02, 0.05), Vec3::new(0.04, 0.03, 0.02)] {
-        let obj = model(&subdivide(&cuboid(2.0 * half.x, 2.0 * half.y, 2.0 * half.z)));
+        let mesh = subdivide(&cuboid(2.0 * half.x, 2.0 * half.y, 2.0 * half.z));
+        let obj = model(&mesh);
+        let verts = mesh.vertices.iter().map(to_parry_point).collect();
+        let parry_mesh = parry3d::shape::TriMesh::new(verts, mesh.faces.clone()).unwrap();
         for _ in 0..150 {
             let c = Point3::new(
                 rng.random_range(-0.06..0.06),
@@ -359,7 +362,7 @@ fn exact_sweep_agrees_with_parry_convex_hulls() {
                     .collect();
                 let hull = ConvexPolyhedron::from_convex_hull(&pts).unwrap();
                 let id = Isometry::identity();
-                intersection_test(&id, &hull, &id, obj.trimesh()).unwrap()
+                intersection_test(&id, &hull, &id, &parry_mesh).unwrap()
             });
             let free = approach_is_free(&obj, &g, &c, &axis, theta, &s);
             if parry_hit {

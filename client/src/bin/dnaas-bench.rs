@@ -6,6 +6,11 @@
 //! robust), median of `--repeat` runs, as a Markdown table on stdout and CSV in `--csv`. Also
 //! the 20k-face icosphere (the paper's sphere anomaly) in both profiles. Without real meshes
 //! it times generated parts instead (a 284-face cylinder and a box) and says so.
+//!
+//! `--request` profiles whole requests instead (see `bench/request.rs`).
+
+#[path = "bench/request.rs"]
+mod request;
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -41,6 +46,18 @@ struct Args {
     /// Profile to run the subdivided meshes with.
     #[arg(long, default_value = "dnaas")]
     profile: String,
+    /// Profile whole requests instead: every load step and stage from an OBJ file, with 1
+    /// and 2 threads, the whole `dnaas` process beside it, and faces vs time and memory
+    /// from 284 faces to over a million.
+    #[arg(long)]
+    request: bool,
+    /// (Internal) one request from this OBJ file, printing faces, ms, the resident set
+    /// before it and the peak (KiB): a row of `--request`'s growth table.
+    #[arg(long, hide = true)]
+    request_one: Option<PathBuf>,
+    /// (Internal) the gripper opening of `--request-one`.
+    #[arg(long, hide = true, default_value_t = 0.05)]
+    width: f64,
 }
 
 struct Row {
@@ -147,8 +164,209 @@ fn time_plan(
     Ok((counts.0, counts.1, out))
 }
 
+/// Writes a Markdown table to stdout; `false` when the reader is gone.
+fn print_table(header: &[&str], rows: &[Vec<String>]) -> Result<bool> {
+    let mut table = format!("| {} |\n", header.join(" | "));
+    table += &format!("|---|{}\n", "---:|".repeat(header.len() - 1));
+    for r in rows {
+        table += &format!("| {} |\n", r.join(" | "));
+    }
+    table += "\n";
+    match std::io::stdout().lock().write_all(table.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+        other => other.context("cannot write to stdout").map(|()| true),
+    }
+}
+
+/// `--request`: the three tables of `bench/request.rs`.
+fn run_request(args: &Args) -> Result<()> {
+    let objects = bench_objects(args.meshes.as_deref())?;
+    let dir = TempDir::new()?;
+    let (first, first_width, first_mesh) = &objects[0];
+    // (label, width, file): every object at level 4, and the first at level 6.
+    let mut files = Vec::new();
+    let mut growth = Vec::new();
+    let mut mesh = first_mesh.clone();
+    for level in 0..=6 {
+        if level > 0 {
+            mesh = subdivide(&mesh);
+        }
+        let path = request::write_obj(dir.path(), &format!("growth{level}"), &mesh)?;
+        if level == 4 || level == 6 {
+            files.push((first.clone(), *first_width, path.clone()));
+        }
+        growth.push(path);
+    }
+    for (name, width, base) in &objects[1..] {
+        let mut m = base.clone();
+        for _ in 0..4 {
+            m = subdivide(&m);
+        }
+        let stem = name.replace(|c: char| !c.is_ascii_alphanumeric(), "_");
+        files.push((name.clone(), *width, request::write_obj(dir.path(), &stem, &m)?));
+    }
+    files.sort_by_key(|f| std::fs::metadata(&f.2).map(|m| m.len()).unwrap_or(0));
+
+    let mut header = vec!["object", "faces", "threads"];
+    header.extend(request::STEPS.iter().copied());
+    header.push("request");
+    let mut rows = Vec::new();
+    let mut faces_of = Vec::new();
+    for (name, width, path) in &files {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+            let params = request::request_params(*width);
+            let p = pool.install(|| request::profile_file(path, &params, args.repeat))?;
+            eprintln!("{name} {} faces, {threads} thread(s): {:.0} ms", p.faces, p.total);
+            if threads == 1 {
+                faces_of.push(p.faces);
+            }
+            let mut row = vec![name.clone(), p.faces.to_string(), threads.to_string()];
+            row.extend(p.steps.iter().map(|t| format!("{t:.1}")));
+            row.push(format!("{:.1}", p.total));
+            rows.push(row);
+        }
+    }
+    println!(
+        "Request profile (ms, median of {}; from the OBJ file, in this process)\n",
+        args.repeat
+    );
+    if !print_table(&header, &rows)? {
+        return Ok(());
+    }
+
+    let bin = request::dnaas_binary()?;
+    let mut rows = Vec::new();
+    for ((name, width, path), faces) in files.iter().zip(faces_of) {
+        let size = std::fs::metadata(path)?.len();
+        let p = path.to_str().context("temporary path is not UTF-8")?;
+        // The CLI keeps the service's limits: a larger mesh is refused, so not timed.
+        let limits = planner::mesh::Limits::default();
+        let under_limit = faces <= limits.max_faces && size <= limits.max_bytes as u64;
+        let hash_ms = if under_limit {
+            request::time_process(&bin, &["hash", p], args.repeat)?
+        } else {
+            f64::NAN
+        };
+        let mut row =
+            vec![name.clone(), format!("{:.1}", size as f64 / 1e6), format!("{hash_ms:.1}")];
+        let w = format!("{width}");
+        for threads in ["1", "2"] {
+            if under_limit {
+                let ms = request::time_process(
+                    &bin,
+                    &[
+                        "plan",
+                        "--local",
+                        "--profile",
+                        "dnaas",
+                        "--gripper-width",
+                        &w,
+                        "--threads",
+                        threads,
+                        "--out",
+                        "/dev/null",
+                        p,
+                    ],
+                    args.repeat,
+                )?;
+                row.push(format!("{ms:.1}"));
+            } else {
+                row.push("over the CLI's limit".into());
+            }
+        }
+        rows.push(row);
+    }
+    println!("Whole process (ms, median of {}; `{}`)\n", args.repeat, bin.display());
+    let header = ["object", "MB", "dnaas hash", "plan, 1 thread", "plan, 2 threads"];
+    if !print_table(&header, &rows)? {
+        return Ok(());
+    }
+
+    let mut rows = Vec::new();
+    // Each row in a fresh process (this binary with `--request-one`), so that its peak
+    // memory is its own: the median time of `--repeat` runs and the largest peak.
+    let me = std::env::current_exe().context("cannot find this binary's path")?;
+    for path in &growth {
+        let mut times = Vec::new();
+        let (mut faces, mut peak, mut base) = (0usize, 0u64, 0u64);
+        for _ in 0..args.repeat.max(1) {
+            let out = std::process::Command::new(&me)
+                .arg("--request-one")
+                .arg(path)
+                .arg("--width")
+                .arg(first_width.to_string())
+                .output()
+                .with_context(|| format!("cannot run {}", me.display()))?;
+            anyhow::ensure!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let text = String::from_utf8_lossy(&out.stdout);
+            let v: Vec<f64> = text.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+            let [f, ms, b, p] = v[..] else { anyhow::bail!("unexpected output {text:?}") };
+            times.push(ms);
+            (faces, base, peak) = (f as usize, b as u64, peak.max(p as u64));
+        }
+        let over = peak.saturating_sub(base);
+        let total = median(times);
+        rows.push(vec![
+            first.clone(),
+            faces.to_string(),
+            format!("{total:.1}"),
+            format!("{:.2}", total * 1e3 / faces as f64),
+            format!("{:.1}", peak as f64 / 1024.0),
+            format!("{:.0}", over as f64 * 1024.0 / faces as f64),
+        ]);
+    }
+    println!("Growth (whole request, one process per run, all threads)\n");
+    let header = [
+        "object",
+        "faces",
+        "request ms",
+        "us per face",
+        "peak RSS MiB",
+        "bytes per face over the empty process",
+    ];
+    print_table(&header, &rows)?;
+    Ok(())
+}
+
+/// A folder under the system's temporary one, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new() -> Result<TempDir> {
+        let p = std::env::temp_dir().join(format!("dnaas-bench-{}", std::process::id()));
+        std::fs::create_dir_all(&p).with_context(|| format!("cannot make {}", p.display()))?;
+        Ok(TempDir(p))
+    }
+
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn pool_all() -> Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new().build()?)
+}
+
 fn main() -> Result<()> {
     let args: Args = protocol::cli::parse_args();
+    if let Some(path) = &args.request_one {
+        let base = request::rss_kib().unwrap_or(0);
+        let params = request::request_params(args.width);
+        let p = pool_all()?.install(|| request::profile_file(path, &params, 1))?;
+        let peak = request::peak_rss_kib().unwrap_or(0);
+        println!("{} {:.3} {base} {peak}", p.faces, p.total);
+        return Ok(());
+    }
+    if args.request {
+        return run_request(&args);
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
     let profile = match args.profile.as_str() {
         "dnaas" => Profile::Dnaas,

@@ -14,8 +14,6 @@
 //! (outward normal along the ray) starts inside. Meaningful for closed meshes; on open ones
 //! it is the same best-effort answer.
 
-use parry3d::partitioning::TraversalAction;
-
 use super::sweep::{Profile, Section};
 use super::table::TablePlane;
 use crate::grasp::grasp_rotation;
@@ -177,9 +175,8 @@ impl<'a> Checker<'a> {
         if table.is_some_and(|t| self.hits_table(&frame, t)) {
             return false;
         }
-        let mesh = self.object.trimesh();
-        let hinted = hint.filter(|&t| (t as usize) < mesh.indices().len());
-        if hinted.is_some_and(|t| self.triangle_hits(&frame, mesh.triangle(t))) {
+        let hinted = hint.filter(|&t| (t as usize) < self.object.face_count());
+        if hinted.is_some_and(|t| self.triangle_hits(&frame, &self.object.triangle(t))) {
             return false;
         }
         if let Some(t) = self.surface_hit(&frame) {
@@ -211,7 +208,6 @@ impl<'a> Checker<'a> {
 
     /// A triangle of the object that some checked pose of some part meets, if any.
     fn surface_hit(&self, f: &Frame) -> Option<u32> {
-        let mesh = self.object.trimesh();
         let h = self.half_height;
         // Object-frame box around the union of the swept parts (an oriented box).
         let u = &self.union;
@@ -221,23 +217,15 @@ impl<'a> Checker<'a> {
         let oe: [f64; 3] = std::array::from_fn(|i| {
             f.x[i].abs() * ge[0] + f.y[i].abs() * ge[1] + f.z[i].abs() * ge[2] + BROAD_EPS
         });
-        let aabb = mesh.local_aabb();
-        for i in 0..3 {
-            if (aabb.mins[i] as f64) > oc[i] + oe[i] || (aabb.maxs[i] as f64) < oc[i] - oe[i] {
-                return None;
-            }
-        }
-        let mut hit = None;
-        mesh.bvh().traverse(|node| {
-            let (mn, mx) = (node.mins(), node.maxs());
-            let lo = [mn.x as f64, mn.y as f64, mn.z as f64];
-            let hi = [mx.x as f64, mx.y as f64, mx.z as f64];
+        let near_parts = |mn: &[f32; 3], mx: &[f32; 3]| {
+            let lo = [mn[0] as f64, mn[1] as f64, mn[2] as f64];
+            let hi = [mx[0] as f64, mx[1] as f64, mx[2] as f64];
             for i in 0..3 {
                 if lo[i] > oc[i] + oe[i] || hi[i] < oc[i] - oe[i] {
-                    return TraversalAction::Prune;
+                    return false;
                 }
             }
-            // The node's box seen in the grasp frame (conservative enclosure).
+            // The box seen in the grasp frame (conservative enclosure).
             let m = Vec3::new(
                 0.5 * (lo[0] + hi[0]) - f.c.x,
                 0.5 * (lo[1] + hi[1]) - f.c.y,
@@ -247,36 +235,26 @@ impl<'a> Checker<'a> {
             let abs_dot = |v: &Vec3| v.x.abs() * e.x + v.y.abs() * e.y + v.z.abs() * e.z;
             let (gz, ez) = (f.z.dot(&m), abs_dot(&f.z) + BROAD_EPS);
             if gz.abs() - ez > h {
-                return TraversalAction::Prune;
+                return false;
             }
             let (gx, ex) = (f.x.dot(&m), abs_dot(&f.x) + BROAD_EPS);
             let (gy, ey) = (f.y.dot(&m), abs_dot(&f.y) + BROAD_EPS);
             let near = |b: &[f64; 4]| {
                 gx - ex <= b[1] && gx + ex >= b[0] && gy - ey <= b[3] && gy + ey >= b[2]
             };
-            if !self.boxes.iter().any(near) {
-                return TraversalAction::Prune;
-            }
-            let Some(tri) = node.leaf_data() else {
-                return TraversalAction::Continue;
-            };
-            if self.triangle_hits(f, mesh.triangle(tri)) {
-                hit = Some(tri);
-                return TraversalAction::EarlyExit;
-            }
-            TraversalAction::Prune
-        });
-        hit
+            self.boxes.iter().any(near)
+        };
+        self.object.bvh().find(near_parts, |_, t| self.triangle_hits(f, t))
     }
 
     /// Exact test of one object triangle against every part over the checked offsets.
     #[inline]
-    fn triangle_hits(&self, f: &Frame, t: parry3d::shape::Triangle) -> bool {
+    fn triangle_hits(&self, f: &Frame, t: &[crate::math::PPoint; 3]) -> bool {
         let to_grasp = |p: &crate::math::PPoint| {
             let d = Vec3::new(p.x as f64 - f.c.x, p.y as f64 - f.c.y, p.z as f64 - f.c.z);
             [f.x.dot(&d), f.y.dot(&d), f.z.dot(&d)]
         };
-        let tri = [to_grasp(&t.a), to_grasp(&t.b), to_grasp(&t.c)];
+        let tri = [to_grasp(&t[0]), to_grasp(&t[1]), to_grasp(&t[2])];
         let Some(q) = Section::clip(&tri, self.half_height) else {
             return false;
         };
@@ -303,8 +281,7 @@ impl<'a> Checker<'a> {
 
     fn probe_inside(&self, f: &Frame, s: f64) -> bool {
         let origin = f.c + f.x * (self.probe[0] - s) + f.y * self.probe[1];
-        let aabb = self.object.trimesh().local_aabb();
-        let (lo, hi) = (aabb.mins, aabb.maxs);
+        let (lo, hi) = self.object.bounds();
         let outside_box = (0..3).any(|i| origin[i] < lo[i] as f64 || origin[i] > hi[i] as f64);
         if outside_box {
             return false;

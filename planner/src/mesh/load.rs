@@ -153,9 +153,38 @@ fn is_binary(bytes: &[u8]) -> bool {
     as_text(bytes).is_err()
 }
 
+/// A step of [`load_observed`], reported as it finishes (for profiles: the planner reads
+/// no clock, the caller may).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadStep {
+    /// The file read into vertex records and triangles (text check, tokens, numbers).
+    Parse,
+    /// Bit-identical vertices merged.
+    Weld,
+    /// Degenerate faces dropped.
+    Degenerate,
+    /// Edge counts and manifold face pairs.
+    Topology,
+    /// Consistent, outward winding.
+    Orient,
+    /// Vertices renumbered by first use.
+    Renumber,
+    /// Connected components counted and the report written.
+    Report,
+}
+
 /// Reads, validates and repairs a mesh file. Never panics: a panic inside is caught and
 /// returned as [`MeshError::Internal`].
 pub fn load(bytes: &[u8], opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
+    load_observed(bytes, opts, |_| {})
+}
+
+/// [`load`], calling `on_step` after each [`LoadStep`] (the output is the same).
+pub fn load_observed(
+    bytes: &[u8],
+    opts: &LoadOptions,
+    mut on_step: impl FnMut(LoadStep),
+) -> Result<LoadedMesh, MeshError> {
     if bytes.len() > opts.limits.max_bytes {
         return Err(MeshError::TooLarge { bytes: bytes.len(), limit: opts.limits.max_bytes });
     }
@@ -166,7 +195,8 @@ pub fn load(bytes: &[u8], opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
             MeshFormat::StlBinary => parse_stl_binary(bytes, scale, opts.limits)?,
             MeshFormat::StlAscii => parse_stl_ascii(bytes, scale, opts.limits)?,
         };
-        repair(raw, opts)
+        on_step(LoadStep::Parse);
+        repair(raw, opts, &mut on_step)
     })
 }
 
@@ -205,7 +235,7 @@ pub fn from_triangles(
                 });
             }
         }
-        repair(RawMesh { positions, triangles: faces, warnings: Vec::new() }, opts)
+        repair(RawMesh { positions, triangles: faces, warnings: Vec::new() }, opts, &mut |_| {})
     })
 }
 
@@ -227,18 +257,26 @@ pub(crate) fn guarded<T>(f: impl FnOnce() -> Result<T, MeshError>) -> Result<T, 
 }
 
 /// The shared repair path (see the module doc).
-fn repair(raw: RawMesh, opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
+fn repair(
+    raw: RawMesh,
+    opts: &LoadOptions,
+    on_step: &mut dyn FnMut(LoadStep),
+) -> Result<LoadedMesh, MeshError> {
     let input_faces = raw.triangles.len();
     if input_faces == 0 {
         return Err(MeshError::NoFaces { vertices: raw.positions.len() });
     }
     let (welded, tris) = weld(&raw.positions, &raw.triangles);
+    on_step(LoadStep::Weld);
     let (tris, dropped) = drop_degenerate(&welded, &tris);
     if tris.is_empty() {
         return Err(MeshError::AllFacesDegenerate { faces: input_faces });
     }
+    on_step(LoadStep::Degenerate);
     let stats = edge_stats(&tris);
+    on_step(LoadStep::Topology);
     let o = orient(&welded, &tris, &stats);
+    on_step(LoadStep::Orient);
     let tris: Vec<[u32; 3]> = tris
         .iter()
         .zip(&o.flip)
@@ -246,6 +284,7 @@ fn repair(raw: RawMesh, opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
         .collect();
     let (vertices, faces) = renumber_by_first_use(&welded, &tris);
     let mesh = Mesh { vertices, faces };
+    on_step(LoadStep::Renumber);
     let components = vertex_components(mesh.vertices.len(), &mesh.faces);
     let closed = stats.boundary == 0 && stats.non_manifold == 0 && o.conflicts == 0;
 
@@ -316,6 +355,7 @@ fn repair(raw: RawMesh, opts: &LoadOptions) -> Result<LoadedMesh, MeshError> {
         flipped_inside_out: o.inside_out_patches > 0,
         warnings,
     };
+    on_step(LoadStep::Report);
     Ok(LoadedMesh { mesh, report })
 }
 

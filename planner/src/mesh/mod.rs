@@ -17,6 +17,7 @@ mod containment;
 mod error;
 mod hash;
 mod load;
+mod number;
 mod orient;
 mod parse_obj;
 mod parse_stl;
@@ -29,8 +30,8 @@ mod write_obj;
 pub use error::{IndexKind, Location, MeshError};
 pub use hash::{MESH_HASH_DOMAIN, MeshHashParseError};
 pub use load::{
-    Declared, HintStyle, LoadOptions, LoadedMesh, MAX_PLAUSIBLE_DIAGONAL, MIN_PLAUSIBLE_DIAGONAL,
-    MeshFormat, detect_format, from_triangles, load,
+    Declared, HintStyle, LoadOptions, LoadStep, LoadedMesh, MAX_PLAUSIBLE_DIAGONAL,
+    MIN_PLAUSIBLE_DIAGONAL, MeshFormat, detect_format, from_triangles, load, load_observed,
 };
 
 use crate::math::{Point3, Vec3};

@@ -11,7 +11,7 @@
 use super::Limits;
 use super::error::{IndexKind, Location, MeshError, excerpt};
 use super::raw::{RawBuilder, RawMesh};
-use super::text::{as_text, tokens};
+use super::text::{as_text, tokens_before_comment};
 
 /// OBJ statements that carry nothing we use; skipped silently.
 const IGNORED: &[&str] = &[
@@ -86,24 +86,218 @@ struct Indexing {
     fwd_vn: Forward,
 }
 
+/// Why a chunk's reading stopped.
+enum Stop {
+    /// The file is bad: this is the error (the whole-file reading's, in serial mode).
+    Bad(MeshError),
+    /// A chunk met something only the whole-file reading can judge (any error, or a
+    /// relative index reaching into an earlier chunk): read the file serially.
+    Serial,
+}
+
+impl From<MeshError> for Stop {
+    fn from(e: MeshError) -> Stop {
+        Stop::Bad(e)
+    }
+}
+
+/// What one reading (the whole file, or one chunk of it) found.
+struct Reading {
+    b: RawBuilder,
+    ix: Indexing,
+    statements: usize,
+    unknown: Option<(Location, String)>,
+    unknown_count: usize,
+    /// In a chunk: positions in `b`'s triangles (flattened) of corners given by relative
+    /// index, resolved against the chunk's own vertices (the earlier chunks' come first).
+    relative: Option<Vec<usize>>,
+}
+
+/// Files at least this large are read in parallel chunks.
+const PARALLEL_BYTES: usize = 1 << 20;
+
 /// Parses an OBJ file, scaling coordinates by `scale` (to metres) under `limits`.
+///
+/// A large file is cut at line ends into one chunk per thread, read in parallel and joined
+/// in file order; a chunk that meets anything it cannot judge alone (an error, a count
+/// limit, a relative index into an earlier chunk) sends the whole file to the serial
+/// reading, so every result and every error is exactly the serial reading's.
 pub(crate) fn parse_obj(bytes: &[u8], scale: f64, limits: Limits) -> Result<RawMesh, MeshError> {
+    parse_obj_in(bytes, scale, limits, rayon::current_num_threads(), PARALLEL_BYTES)
+}
+
+/// [`parse_obj`] in at most `parts` chunks, for a file of at least `min_bytes`.
+fn parse_obj_in(
+    bytes: &[u8],
+    scale: f64,
+    limits: Limits,
+    parts: usize,
+    min_bytes: usize,
+) -> Result<RawMesh, MeshError> {
     let text = as_text(bytes)?;
-    let mut b = RawBuilder::new(scale, limits);
-    let mut ix = Indexing::default();
+    let chunks = chunk_bounds(text, parts, min_bytes);
+    let chunked = (chunks.len() > 1).then(|| parse_chunks(text, &chunks, scale, limits));
+    if let Some(raw) = chunked.flatten() {
+        return Ok(raw);
+    }
+    match read(text, 1, true, scale, limits, false) {
+        Ok(r) => finish(r),
+        Err(Stop::Bad(e)) => Err(e),
+        Err(Stop::Serial) => {
+            Err(MeshError::Internal { detail: "serial OBJ reading deferred".into() })
+        }
+    }
+}
+
+/// Byte ranges of up to `parts` chunks of `text` (at least `min_bytes / 2` each), each
+/// ending just after a line feed that ends a line without a continuation; one range for a
+/// file under `min_bytes`.
+fn chunk_bounds(text: &str, parts: usize, min_bytes: usize) -> Vec<std::ops::Range<usize>> {
+    let bytes = text.as_bytes();
+    let parts = parts.min(bytes.len() / (min_bytes / 2).max(1)).max(1);
+    if bytes.len() < min_bytes || parts < 2 {
+        let whole = 0..bytes.len();
+        return vec![whole];
+    }
+    let mut out = Vec::with_capacity(parts);
+    let mut start = 0;
+    for k in 1..parts {
+        let mut cut = (bytes.len() * k / parts).max(start);
+        // The next line end whose line does not continue onto the next one.
+        let end = loop {
+            let Some(nl) = bytes[cut..].iter().position(|&c| c == b'\n') else {
+                break None;
+            };
+            let at = cut + nl;
+            let line = &bytes[..at];
+            let last = line.iter().rposition(|&c| !super::text::is_space_byte(c));
+            if last.is_none_or(|j| line[j] != b'\\') {
+                break Some(at + 1);
+            }
+            cut = at + 1;
+        };
+        let Some(end) = end else { break };
+        if end > start {
+            out.push(start..end);
+            start = end;
+        }
+    }
+    out.push(start..bytes.len());
+    out
+}
+
+/// Reads `chunks` of `text` in parallel and joins them; `None` when the serial reading
+/// must decide.
+fn parse_chunks(
+    text: &str,
+    chunks: &[std::ops::Range<usize>],
+    scale: f64,
+    limits: Limits,
+) -> Option<RawMesh> {
+    use rayon::prelude::*;
+    let last = chunks.len() - 1;
+    let readings: Vec<(Result<Reading, Stop>, usize)> = chunks
+        .par_iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let piece = &text[r.clone()];
+            let lines = piece.bytes().filter(|&c| c == b'\n').count();
+            (read(piece, 1, k == last, scale, limits, true), lines)
+        })
+        .collect();
+    let mut all: Option<Reading> = None;
+    let mut first_line = 0usize;
+    for (reading, lines) in readings {
+        let mut r = reading.ok()?;
+        let shift = |at: Location| match at {
+            Location::Line(l) => Location::Line(l + first_line),
+            other => other,
+        };
+        r.unknown = r.unknown.map(|(at, k)| (shift(at), k));
+        for fwd in [&mut r.ix.fwd_v, &mut r.ix.fwd_vt, &mut r.ix.fwd_vn] {
+            fwd.0 = fwd.0.map(|(m, at)| (m, shift(at)));
+        }
+        first_line += lines;
+        all = Some(match all {
+            None => r,
+            Some(mut acc) => {
+                acc.join(r)?;
+                acc
+            }
+        });
+    }
+    let mut all = all?;
+    all.relative = None;
+    // The limits, judged on the whole file (the serial reading names the record).
+    let max_vertices = limits.max_vertices.min(u32::MAX as usize - 1);
+    if all.b.vertex_count() > max_vertices || all.b.triangle_count() > limits.max_faces {
+        return None;
+    }
+    finish(all).ok()
+}
+
+impl Reading {
+    /// Appends `next`, the reading of the chunk after this one's; `None` when an index of
+    /// it cannot be resolved here.
+    fn join(&mut self, next: Reading) -> Option<()> {
+        let offset = self.b.vertex_count();
+        let mut raw = next.b.finish();
+        let flat = raw.triangles.as_flattened_mut();
+        for &k in next.relative.as_deref().unwrap_or(&[]) {
+            flat[k] = u32::try_from(flat[k] as usize + offset).ok()?;
+        }
+        self.b.append(raw);
+        self.ix.textures += next.ix.textures;
+        self.ix.normals += next.ix.normals;
+        for (mine, theirs) in [
+            (&mut self.ix.fwd_v, next.ix.fwd_v),
+            (&mut self.ix.fwd_vt, next.ix.fwd_vt),
+            (&mut self.ix.fwd_vn, next.ix.fwd_vn),
+        ] {
+            if let Some((m, at)) = theirs.0 {
+                mine.note(m, at);
+            }
+        }
+        self.statements += next.statements;
+        self.unknown_count += next.unknown_count;
+        if self.unknown.is_none() {
+            self.unknown = next.unknown;
+        }
+        Some(())
+    }
+}
+
+/// Reads the lines of `text` (the first numbered `first_line`); `last` when `text` runs
+/// to the end of the file (an open continuation is then flushed). In `chunked` mode any
+/// error becomes [`Stop::Serial`], and relative indices are resolved against this text's
+/// own vertices and recorded.
+fn read(
+    text: &str,
+    first_line: usize,
+    last: bool,
+    scale: f64,
+    limits: Limits,
+    chunked: bool,
+) -> Result<Reading, Stop> {
+    let mut r = Reading {
+        b: RawBuilder::new(scale, limits),
+        ix: Indexing::default(),
+        statements: 0,
+        unknown: None,
+        unknown_count: 0,
+        relative: chunked.then(Vec::new),
+    };
     let mut corners: Vec<u32> = Vec::new();
-    let mut statements = 0usize;
-    let mut unknown: Option<(Location, String)> = None;
-    let mut unknown_count = 0usize;
     let mut pending = String::new();
     let mut pending_start = 0usize;
-
+    let body = if last { text } else { text.strip_suffix('\n').unwrap_or(text) };
     // The extra empty line flushes a continuation left open at the end of the file.
-    for (i, physical) in text.split('\n').chain(std::iter::once("")).enumerate() {
+    let tail = last.then_some("");
+    for (i, physical) in body.split('\n').chain(tail).enumerate() {
         let trimmed = physical.trim_end_matches(super::text::is_space);
         if let Some(head) = trimmed.strip_suffix('\\') {
             if pending.is_empty() {
-                pending_start = i + 1;
+                pending_start = first_line + i;
             }
             pending.push_str(head);
             pending.push(' ');
@@ -111,33 +305,46 @@ pub(crate) fn parse_obj(bytes: &[u8], scale: f64, limits: Limits) -> Result<RawM
         }
         let joined: String;
         let (line_no, logical): (usize, &str) = if pending.is_empty() {
-            (i + 1, trimmed)
+            (first_line + i, trimmed)
         } else {
             pending.push_str(trimmed);
             joined = std::mem::take(&mut pending);
             (pending_start, joined.as_str())
         };
         let at = Location::Line(line_no);
-        let content = logical.split('#').next().unwrap_or(""); // ok: split yields >= 1 item
-        let mut toks = tokens(content);
-        if let Some(keyword) = toks.next() {
-            statements += 1;
-            match keyword {
-                "v" => vertex(&mut b, toks, at)?,
-                "vt" => ix.textures += 1,
-                "vn" => ix.normals += 1,
-                "f" | "fo" => face(&mut b, &mut ix, &mut corners, toks, at)?,
-                k if IGNORED.contains(&k) => {}
-                k => {
-                    unknown_count += 1;
-                    if unknown.is_none() {
-                        unknown = Some((at, excerpt(k)));
-                    }
-                }
+        let mut toks = tokens_before_comment(logical);
+        let Some(keyword) = toks.next() else { continue };
+        r.statements += 1;
+        let done = match keyword {
+            "v" => vertex(&mut r.b, toks, at).map_err(Stop::Bad),
+            "vt" => {
+                r.ix.textures += 1;
+                Ok(())
             }
+            "vn" => {
+                r.ix.normals += 1;
+                Ok(())
+            }
+            "f" | "fo" => face(&mut r.b, &mut r.ix, &mut corners, r.relative.as_mut(), toks, at),
+            k if IGNORED.contains(&k) => Ok(()),
+            k => {
+                r.unknown_count += 1;
+                if r.unknown.is_none() {
+                    r.unknown = Some((at, excerpt(k)));
+                }
+                Ok(())
+            }
+        };
+        if let Err(stop) = done {
+            return Err(if chunked { Stop::Serial } else { stop });
         }
     }
+    Ok(r)
+}
 
+/// The whole file's checks and warnings, after its last line.
+fn finish(r: Reading) -> Result<RawMesh, MeshError> {
+    let Reading { mut b, ix, statements, unknown, unknown_count, .. } = r;
     if statements == 0 {
         return Err(MeshError::Empty);
     }
@@ -181,29 +388,47 @@ fn vertex<'a>(
 
 /// A decimal floating-point literal (`nan`/`inf` parse here and are refused later).
 pub(crate) fn parse_number(t: &str, at: Location) -> Result<f64, MeshError> {
-    t.parse::<f64>().map_err(|_| MeshError::MalformedNumber { at, text: excerpt(t) })
+    super::number::parse_f64(t).ok_or_else(|| MeshError::MalformedNumber { at, text: excerpt(t) })
 }
 
-/// `f c1 c2 c3 ...`, each corner `v`, `v/vt`, `v//vn` or `v/vt/vn`.
+/// `f c1 c2 c3 ...`, each corner `v`, `v/vt`, `v//vn` or `v/vt/vn`. With `relative`
+/// (a chunk's reading), the positions of corners given by relative index are recorded.
 fn face<'a>(
     b: &mut RawBuilder,
     ix: &mut Indexing,
     corners: &mut Vec<u32>,
+    relative: Option<&mut Vec<usize>>,
     toks: impl Iterator<Item = &'a str>,
     at: Location,
-) -> Result<(), MeshError> {
+) -> Result<(), Stop> {
     corners.clear();
+    // Which corners (by position in the polygon) were relative; rare, so built on demand.
+    let mut rel: Vec<usize> = Vec::new();
     for t in toks {
+        // The common corner, a plain 1-based vertex index, without the general path's
+        // splitting; anything else (signs, slashes, zero, overflow) takes that path.
+        if let Some(i) = plain_index(t) {
+            let count = b.vertex_count();
+            if i as usize >= count {
+                ix.fwd_v.note(i as u64, at);
+            }
+            corners.push(i);
+            continue;
+        }
         let malformed = || MeshError::MalformedIndex { at, text: excerpt(t) };
         let mut parts = t.split('/');
         let v = parts.next().filter(|s| !s.is_empty()).ok_or_else(malformed)?;
         let vt = parts.next();
         let vn = parts.next();
         if parts.next().is_some() || (vt == Some("") && vn.is_none()) || vn == Some("") {
-            return Err(malformed());
+            return Err(malformed().into());
         }
         let count = b.vertex_count();
-        let iv = resolve(parse_index(v, t, IndexKind::Vertex, at)?, count, IndexKind::Vertex, at)?;
+        let i = parse_index(v, t, IndexKind::Vertex, at)?;
+        let iv = resolve(i, count, IndexKind::Vertex, at)?;
+        if i < 0 {
+            rel.push(corners.len());
+        }
         if iv as usize >= count {
             ix.fwd_v.note(iv as u64, at);
         }
@@ -231,7 +456,37 @@ fn face<'a>(
         }
         corners.push(iv);
     }
-    b.push_polygon(corners, at)
+    let first = b.triangle_count();
+    b.push_polygon(corners, at)?;
+    if let (Some(out), false) = (relative, rel.is_empty()) {
+        // Fan triangle j has corners (0, j + 1, j + 2) of the polygon.
+        for j in 0..b.triangle_count() - first {
+            for (slot, c) in [(0, 0), (1, j + 1), (2, j + 2)] {
+                if rel.contains(&c) {
+                    out.push(3 * (first + j) + slot);
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The 0-based index of a corner written as 1 to 9 plain digits (no sign, no slash), not
+/// zero; `None` for any other corner.
+#[inline]
+fn plain_index(t: &str) -> Option<u32> {
+    let b = t.as_bytes();
+    if b.is_empty() || b.len() > 9 {
+        return None;
+    }
+    let mut i: u32 = 0;
+    for &c in b {
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        i = i * 10 + (c - b'0') as u32; // < 10^9: no overflow
+    }
+    i.checked_sub(1)
 }
 
 /// An optionally signed decimal integer, non-zero; `corner` is the whole token, for errors.
@@ -301,6 +556,89 @@ mod tests {
                 count: 3
             }
         );
+    }
+
+    /// An OBJ text of `n` random lines: vertices, faces by plain and slashed (and with
+    /// `relative`, relative) indices, texture and normal records, comments, continuations,
+    /// CRLF, unknown statements and, with `bad`, malformed lines and out-of-range indices.
+    fn random_obj(seed: u64, n: usize, bad: bool, relative: bool) -> String {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut s = String::new();
+        let mut v = 0i64;
+        for _ in 0..n {
+            match rng.random_range(0..100) {
+                0..=39 => {
+                    v += 1;
+                    let x: f64 = rng.random_range(-1.0..1.0);
+                    s += &format!("v {x} {} {:e}\n", rng.random_range(-5i32..5), x / 3.0);
+                }
+                40..=44 => s += "vt 0.5 0.5\nvn 0 0 1\n",
+                45..=47 => s += "# a comment\n",
+                48 => s += "v 0.1 \\\n 0.2 0.3\r\n",
+                49 => s += "usemtl x\ng part\n",
+                50 if bad => s += "f 1 2 x\n",
+                51 => s += "frobnicate 3\n",
+                52 if bad => s += &format!("f 1 2 {}\n", v + 5),
+                _ if v >= 3 => {
+                    let corner = |rng: &mut rand_chacha::ChaCha8Rng| -> String {
+                        let i = rng.random_range(1..=v);
+                        match rng.random_range(0..6) {
+                            0 if relative => format!("{}", i - v - 1),
+                            1 => format!("{i}/1"),
+                            2 if relative => format!("{i}//-1"),
+                            3 if relative => format!("{}/1/1", -rng.random_range(1..=v.min(3))),
+                            _ => format!("{i}"),
+                        }
+                    };
+                    let k = rng.random_range(3..6);
+                    let cs: Vec<String> = (0..k).map(|_| corner(&mut rng)).collect();
+                    s += &format!("f {}\n", cs.join(" "));
+                }
+                _ => {}
+            }
+        }
+        s
+    }
+
+    /// Read in chunks, every file gives exactly what the serial reading gives: the same
+    /// mesh, or the same error naming the same line.
+    #[test]
+    fn chunked_reading_equals_the_serial_reading() {
+        let limits = Limits::default();
+        let mut chunked = 0;
+        for seed in 0..60u64 {
+            let text = random_obj(seed, 400 + 40 * seed as usize, seed % 3 == 0, seed % 2 == 1);
+            let serial = parse_obj_in(text.as_bytes(), 0.01, limits, 1, usize::MAX);
+            for parts in [2, 3, 5] {
+                let got = parse_obj_in(text.as_bytes(), 0.01, limits, parts, 64);
+                assert_eq!(got, serial, "seed {seed}, {parts} parts");
+            }
+            let chunks = chunk_bounds(&text, 3, 64);
+            assert!(chunks.len() > 1, "seed {seed}");
+            if let Some(raw) =
+                parse_chunks(as_text(text.as_bytes()).unwrap(), &chunks, 0.01, limits)
+            {
+                assert_eq!(Ok(raw), serial, "seed {seed}");
+                chunked += 1;
+            }
+            // A face limit only the whole file exceeds.
+            if let Ok(raw) = &serial {
+                let tight = Limits { max_faces: raw.triangles.len() - 1, ..limits };
+                let serial = parse_obj_in(text.as_bytes(), 0.01, tight, 1, usize::MAX);
+                assert!(matches!(serial, Err(MeshError::TooManyFaces { .. })));
+                assert_eq!(parse_obj_in(text.as_bytes(), 0.01, tight, 4, 64), serial);
+            }
+        }
+        // Most files are read in chunks (the rest: an error, or a relative index into an
+        // earlier chunk, sent them to the serial reading).
+        assert!(chunked >= 10, "only {chunked} of 60 read in chunks");
+        // Chunks end at line ends that do not continue.
+        let text = "v 0 0 0\nv 1 \\\n0 0\nv 0 1 0\nf 1 2 3\n".repeat(50);
+        for r in chunk_bounds(&text, 7, 16) {
+            let piece = &text[r];
+            assert!(piece.ends_with('\n') && !piece.trim_end().ends_with('\\'), "{piece:?}");
+        }
     }
 
     #[test]

@@ -75,6 +75,14 @@ impl RawBuilder {
         Ok(())
     }
 
+    /// Appends a mesh read after this one (its indices already refer to the joined
+    /// vertices).
+    pub(crate) fn append(&mut self, next: RawMesh) {
+        self.raw.positions.extend(next.positions);
+        self.raw.triangles.extend(next.triangles);
+        self.raw.warnings.extend(next.warnings);
+    }
+
     /// The mesh read so far.
     pub(crate) fn finish(self) -> RawMesh {
         self.raw

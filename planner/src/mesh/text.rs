@@ -1,6 +1,7 @@
 //! Text-file preconditions shared by the OBJ and ASCII STL parsers: valid UTF-8, no control
 //! bytes (binary garbage), an optional byte-order mark; and ASCII-whitespace tokenising that
-//! only ever slices at ASCII bytes (so no char-boundary panic is possible).
+//! only ever slices at ASCII bytes (so no char-boundary panic is possible). Both run over
+//! bytes, eight at a time where they can: they are the loader's innermost loops.
 
 use super::error::MeshError;
 
@@ -13,10 +14,32 @@ pub(crate) fn as_text(file: &[u8]) -> Result<&str, MeshError> {
         let offset = e.valid_up_to();
         MeshError::NotUtf8 { line: line_of(bytes, offset), offset: offset + bom }
     })?;
-    if let Some(pos) = bytes.iter().position(|&b| is_control(b)) {
+    if let Some(pos) = first_control(bytes) {
         return Err(MeshError::BinaryGarbage { line: line_of(bytes, pos), byte: bytes[pos] });
     }
     Ok(text)
+}
+
+/// Position of the first control byte ([`is_control`]). Eight bytes at a time: a word
+/// with no byte below 0x20 and none equal to 0x7f is skipped whole (the usual word-wise
+/// byte tests, exact for "any byte below n" with n <= 0x80); a word with one is looked at
+/// byte by byte (most such words merely hold a line feed).
+fn first_control(bytes: &[u8]) -> Option<usize> {
+    const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
+    const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
+    let mut words = bytes.chunks_exact(8);
+    for (k, w) in words.by_ref().enumerate() {
+        let x = u64::from_ne_bytes([w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]]);
+        let below_space = x.wrapping_sub(ONES * 0x20) & !x & HIGH;
+        let y = x ^ (ONES * 0x7f);
+        let del = y.wrapping_sub(ONES) & !y & HIGH;
+        let found = (below_space | del != 0).then(|| w.iter().position(|&b| is_control(b)));
+        if let Some(i) = found.flatten() {
+            return Some(8 * k + i);
+        }
+    }
+    let tail = bytes.len() - words.remainder().len();
+    words.remainder().iter().position(|&b| is_control(b)).map(|i| tail + i)
 }
 
 /// Control bytes that never appear in a text mesh file.
@@ -32,13 +55,54 @@ fn line_of(bytes: &[u8], offset: usize) -> usize {
 /// Whether `c` separates tokens (ASCII whitespace, including vertical tab).
 #[inline]
 pub(crate) fn is_space(c: char) -> bool {
-    matches!(c, ' ' | '\t' | '\r' | '\n' | '\x0b' | '\x0c')
+    c.is_ascii() && is_space_byte(c as u8)
+}
+
+/// [`is_space`] of a byte.
+#[inline]
+pub(crate) fn is_space_byte(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\r' | b'\n' | 0x0b | 0x0c)
 }
 
 /// Splits a line into tokens at ASCII whitespace.
 #[inline]
-pub(crate) fn tokens(line: &str) -> impl Iterator<Item = &str> {
-    line.split(is_space).filter(|t| !t.is_empty())
+pub(crate) fn tokens(line: &str) -> Tokens<'_> {
+    Tokens { line, pos: 0, comment: false }
+}
+
+/// [`tokens`] of the part of a line before its first `#` (an OBJ comment).
+#[inline]
+pub(crate) fn tokens_before_comment(line: &str) -> Tokens<'_> {
+    Tokens { line, pos: 0, comment: true }
+}
+
+/// The tokens of a line ([`tokens`]).
+pub(crate) struct Tokens<'a> {
+    line: &'a str,
+    pos: usize,
+    /// Whether a `#` ends the line.
+    comment: bool,
+}
+
+impl<'a> Iterator for Tokens<'a> {
+    type Item = &'a str;
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a str> {
+        let b = self.line.as_bytes();
+        let mut i = self.pos;
+        while i < b.len() && is_space_byte(b[i]) {
+            i += 1;
+        }
+        let start = i;
+        while i < b.len() && !is_space_byte(b[i]) && !(self.comment && b[i] == b'#') {
+            i += 1;
+        }
+        // A comment ends the line: nothing after it is a token.
+        self.pos = if i < b.len() && b[i] == b'#' && self.comment { b.len() } else { i };
+        // Both ends sit next to an ASCII byte or at an end: always char boundaries.
+        (start < i).then(|| self.line.get(start..i)).flatten()
+    }
 }
 
 #[cfg(test)]
@@ -54,5 +118,35 @@ mod tests {
         assert_eq!(tokens(" a\tb\x0bc  ").collect::<Vec<_>>(), ["a", "b", "c"]);
         // NBSP is not a separator: it stays inside the token, sliced at ASCII boundaries.
         assert_eq!(tokens("\u{a0}o").collect::<Vec<_>>(), ["\u{a0}o"]);
+        assert_eq!(tokens("  ").next(), None);
+        for (line, want) in [
+            ("v 1 2 # c", &["v", "1", "2"][..]),
+            ("v 1#2 3", &["v", "1"]),
+            ("#v 1", &[]),
+            ("f 1 2 3#", &["f", "1", "2", "3"]),
+            ("  # only", &[]),
+        ] {
+            let plain: Vec<&str> = tokens(line.split('#').next().unwrap_or("")).collect();
+            assert_eq!(tokens_before_comment(line).collect::<Vec<_>>(), want, "{line:?}");
+            assert_eq!(plain, want, "{line:?}");
+        }
+    }
+
+    /// The word-wise scan finds exactly the byte the plain scan finds, wherever it sits.
+    #[test]
+    fn the_word_wise_control_scan_agrees_with_the_plain_one() {
+        let base: Vec<u8> = b"v 0.5 -1e3 2\r\n\tf 1 2 3\x0b\x0c \xc3\xa9\n".repeat(3);
+        for bad in [0u8, 1, 8, 0x0e, 0x1f, 0x7f] {
+            for at in 0..base.len() {
+                let mut b = base.clone();
+                b[at] = bad;
+                let plain = b.iter().position(|&c| is_control(c));
+                assert_eq!(first_control(&b), plain, "byte {bad:#x} at {at}");
+            }
+        }
+        for c in 0..=255u8 {
+            let b = [b'a', b'b', b'c', c, b'd', b'e', b'f', b'g', b'h', c];
+            assert_eq!(first_control(&b), b.iter().position(|&x| is_control(x)), "{c:#x}");
+        }
     }
 }

@@ -30,21 +30,14 @@ pub(crate) struct EdgeStats {
 
 /// Groups the 3F directed edges by their undirected key.
 pub(crate) fn edge_stats(triangles: &[[u32; 3]]) -> EdgeStats {
-    // (lo, hi, face, forward): forward means the face runs lo -> hi.
-    let mut edges: Vec<(u32, u32, u32, bool)> = Vec::with_capacity(triangles.len() * 3);
-    for (f, t) in triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            edges.push((a.min(b), a.max(b), f as u32, a < b)); // f < max_faces <= u32
-        }
-    }
-    edges.sort_unstable();
+    let edges = sorted_edges(triangles);
     let mut stats =
         EdgeStats { touches_defect: vec![false; triangles.len()], ..Default::default() };
+    let mut pairs = Vec::with_capacity(edges.len() / 2);
     for group in edges.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
         match group {
             [(_, _, f, df), (_, _, g, dg)] if f != g => {
-                stats.pairs.push(FacePair { f: *f, g: *g, same_direction: df == dg })
+                pairs.push(FacePair { f: *f, g: *g, same_direction: df == dg })
             }
             _ => {
                 if group.len() == 1 {
@@ -58,8 +51,61 @@ pub(crate) fn edge_stats(triangles: &[[u32; 3]]) -> EdgeStats {
             }
         }
     }
-    stats.pairs.sort_unstable_by_key(|p| (p.f, p.g));
+    stats.pairs = sorted_pairs(pairs, triangles.len());
     stats
+}
+
+/// Every face's three edges as `(lo, hi, face, forward)` (forward: the face runs lo -> hi),
+/// in ascending order: bucketed by `lo` (a counting sort, which keeps face order), then
+/// each small bucket sorted, so the order is exactly that of sorting the whole list.
+fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
+    let vertices = triangles.iter().flatten().max().map_or(0, |&m| m as usize + 1);
+    let mut start = vec![0usize; vertices + 1];
+    for t in triangles {
+        for k in 0..3 {
+            start[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..vertices {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut edges = vec![(0u32, 0u32, 0u32, false); 3 * triangles.len()];
+    for (f, t) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let slot = &mut fill[a.min(b) as usize];
+            edges[*slot] = (a.min(b), a.max(b), f as u32, a < b); // f < max_faces <= u32
+            *slot += 1;
+        }
+    }
+    for v in 0..vertices {
+        edges[start[v]..start[v + 1]].sort_unstable();
+    }
+    edges
+}
+
+/// `pairs` (each with `f < g`) sorted by `(f, g)`: a counting sort by `f`, then each
+/// face's few pairs by `g`.
+fn sorted_pairs(pairs: Vec<FacePair>, faces: usize) -> Vec<FacePair> {
+    let mut start = vec![0usize; faces + 1];
+    for p in &pairs {
+        start[p.f as usize + 1] += 1;
+    }
+    for f in 0..faces {
+        start[f + 1] += start[f];
+    }
+    let mut fill = start.clone();
+    let mut out = vec![FacePair { f: 0, g: 0, same_direction: false }; pairs.len()];
+    for p in pairs {
+        let slot = &mut fill[p.f as usize];
+        out[*slot] = p;
+        *slot += 1;
+    }
+    for f in 0..faces {
+        out[start[f]..start[f + 1]].sort_unstable_by_key(|p| p.g);
+    }
+    out
 }
 
 /// Number of connected components of the faces, connected through shared vertices.
@@ -105,6 +151,27 @@ mod tests {
         let s = edge_stats(&[[0, 1, 2], [1, 0, 3], [0, 1, 4]]);
         assert_eq!((s.boundary, s.non_manifold, s.pairs.len()), (6, 1, 0));
         assert_eq!(s.touches_defect, vec![true; 3]);
+    }
+
+    /// The bucketed sorts give exactly the order of one sort of the whole list.
+    #[test]
+    fn bucketed_edges_and_pairs_are_in_full_sort_order() {
+        let mesh = crate::shapes::icosphere(1.0, 2);
+        let mut tris = mesh.faces.clone();
+        tris.reverse();
+        tris[3].swap(0, 1);
+        let mut full: Vec<(u32, u32, u32, bool)> = Vec::new();
+        for (f, t) in tris.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                full.push((a.min(b), a.max(b), f as u32, a < b));
+            }
+        }
+        full.sort_unstable();
+        assert_eq!(sorted_edges(&tris), full);
+        let s = edge_stats(&tris);
+        assert!(s.pairs.windows(2).all(|w| (w[0].f, w[0].g) < (w[1].f, w[1].g)));
+        assert_eq!(s.pairs.len(), 3 * tris.len() / 2);
     }
 
     #[test]

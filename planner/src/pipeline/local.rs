@@ -102,7 +102,12 @@ pub fn plan(
 ) -> Result<GraspSet, PlanError> {
     params.validate()?;
     let settings = params.settings();
-    let prep = prepare(prepared, params)?;
+    // Round 0's even samples are drawn while the stable poses are found.
+    let (prep, ()) = rayon::join(
+        || prepare(prepared, params),
+        || prepared.surface.prepare_round(&prepared.object, params, &settings, 0),
+    );
+    let prep = prep?;
     on_stage(StageDone::Prepare);
 
     let pool = sample_pool(prepared, params, chunking);

@@ -8,9 +8,9 @@
 //! set never depends on the chunking; [`EvenCache`] keeps the last few sets of a mesh so that
 //! the chunks of one round in one process draw it once.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::{Arc, Mutex};
+
+use rayon::prelude::*;
 
 use crate::math::{Point3, Vec3};
 use crate::object::ObjectModel;
@@ -22,6 +22,12 @@ const OVERSAMPLE: usize = 3;
 
 /// The stream index of a round's whole draw (per-point streams use `0..n`).
 const ROUND_STREAM: u64 = u64::MAX;
+
+/// Draws per parallel block.
+const DRAW_BLOCK: usize = 2048;
+
+/// Stream words one draw takes ([`SurfaceTable::draw`]: three f64s, two words each).
+const WORDS_PER_DRAW: u128 = 6;
 
 /// Sets kept per mesh (a round's sample tasks arrive together; a job has a few rounds).
 const CACHED_SETS: usize = 8;
@@ -85,7 +91,7 @@ pub(crate) struct EvenSamples {
     pub(crate) normals: Vec<Vec3>,
     /// The thinning radius (also the grid's cell size).
     pub(crate) radius: f64,
-    grid: HashMap<u64, Vec<u32>, BuildHasherDefault<KeyHasher>>,
+    grid: CellGrid,
 }
 
 /// The grid's key of a cell: its three indices mixed into one word. Two cells may share a
@@ -96,23 +102,68 @@ fn cell_key([x, y, z]: [i64; 3]) -> u64 {
         ^ (z as u64).wrapping_mul(0x1656_67b1_9e37_79f9)
 }
 
-/// The keys are mixed already ([`cell_key`]): hashing one is taking it.
-#[derive(Default)]
-struct KeyHasher(u64);
+/// The samples by cell: an open-addressing table from cell key to the cell's latest
+/// sample, and a chain from each sample to the previous one in its cell. No allocation
+/// per cell, one probe per lookup.
+#[derive(Debug, Clone, Default)]
+struct CellGrid {
+    /// `(key, latest sample + 1)`; 0 marks a free slot.
+    slots: Vec<(u64, u32)>,
+    /// Per sample: the previous sample of its cell, plus one (0: none).
+    prev: Vec<u32>,
+}
 
-impl Hasher for KeyHasher {
-    fn finish(&self) -> u64 {
-        self.0
+impl CellGrid {
+    /// A grid for up to `count` samples.
+    fn with_capacity(count: usize) -> CellGrid {
+        let size = (2 * count.max(32)).next_power_of_two();
+        CellGrid { slots: vec![(0, 0); size], prev: Vec::with_capacity(count) }
     }
 
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0.rotate_left(8) ^ u64::from(b)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    /// The slot of `key`: its own, or the free one where it would go.
+    #[inline]
+    fn slot(&self, key: u64) -> usize {
+        let mask = self.slots.len() - 1;
+        let mut i = (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as usize & mask;
+        while self.slots[i].1 != 0 && self.slots[i].0 != key {
+            i = (i + 1) & mask;
+        }
+        i
+    }
+
+    /// Adds sample `i` (the next index) to the cell `key`.
+    fn insert(&mut self, key: u64, i: u32) {
+        if 2 * (self.prev.len() + 1) > self.slots.len() {
+            self.grow();
+        }
+        let s = self.slot(key);
+        self.prev.push(self.slots[s].1);
+        self.slots[s] = (key, i + 1);
+    }
+
+    fn grow(&mut self) {
+        let size = 2 * self.slots.len();
+        let old = std::mem::replace(&mut self.slots, vec![(0, 0); size]);
+        for (key, head) in old {
+            if head != 0 {
+                let s = self.slot(key);
+                self.slots[s] = (key, head);
+            }
         }
     }
 
-    fn write_u64(&mut self, key: u64) {
-        self.0 = key;
+    /// Calls `f` on each sample of cell `key` until it returns `true`; whether it did.
+    #[inline]
+    fn any_in(&self, key: u64, mut f: impl FnMut(u32) -> bool) -> bool {
+        let mut next = self.slots[self.slot(key)].1;
+        while next != 0 {
+            let i = next - 1;
+            if f(i) {
+                return true;
+            }
+            next = self.prev[i as usize];
+        }
+        false
     }
 }
 
@@ -132,22 +183,34 @@ impl EvenSamples {
             points: Vec::with_capacity(count),
             normals: Vec::with_capacity(count),
             radius,
-            grid: HashMap::default(),
+            grid: CellGrid::with_capacity(count),
         };
         if radius <= 0.0 || !radius.is_finite() {
             return out;
         }
-        let mut rng = rng_for(seed, Stage::SurfacePoint, round, ROUND_STREAM);
-        for _ in 0..OVERSAMPLE * count {
+        // The draws, in parallel blocks: draw `k` takes words `6k..6k + 6` of the round's
+        // stream (three f64s of two words each), wherever it is computed.
+        let rng = rng_for(seed, Stage::SurfacePoint, round, ROUND_STREAM);
+        let total = OVERSAMPLE * count;
+        let blocks: Vec<Vec<(u32, Point3)>> = (0..total.div_ceil(DRAW_BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut rng = rng.clone();
+                rng.set_word_pos(WORDS_PER_DRAW * (b * DRAW_BLOCK) as u128);
+                let n = DRAW_BLOCK.min(total - b * DRAW_BLOCK);
+                (0..n).map(|_| table.draw(object, &mut rng)).collect()
+            })
+            .collect();
+        // The thinning, in draw order.
+        for (face, p) in blocks.into_iter().flatten() {
             if out.points.len() >= count {
                 break;
             }
-            let (face, p) = table.draw(object, &mut rng);
             let n = object.normal(face);
             if n == Vec3::zeros() {
                 continue;
             }
-            if out.nearest_within(&p, radius).is_none() {
+            if !out.any_within(&p, radius) {
                 out.insert(p, n);
             }
         }
@@ -163,36 +226,82 @@ impl EvenSamples {
         let c = self.cell(&p);
         self.points.push(p);
         self.normals.push(n);
-        self.grid.entry(cell_key(c)).or_default().push(i);
+        self.grid.insert(cell_key(c), i);
     }
 
     /// The nearest sample to `p` within `max` (cells within `ceil(max / radius)`), ties to
-    /// the lower index.
+    /// the lower index. `p`'s own cell is searched first; a cell is skipped when its box
+    /// is no nearer than the best found so far, which cannot change the answer (the box
+    /// distance is taken a little short, so rounding never skips a cell that holds it).
     fn nearest_within(&self, p: &Point3, max: f64) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        self.visit_cells(p, max, |i, bound| {
+            let d = (self.points[i as usize] - p).norm();
+            let better = match best {
+                None => true,
+                Some((bi, bd)) => d < bd || (d == bd && i < bi),
+            };
+            if d < max && better {
+                best = Some((i, d));
+                *bound = d;
+            }
+            false
+        });
+        best
+    }
+
+    /// Whether some sample lies closer than `max` to `p` (the draw's thinning test: the
+    /// same answer as `nearest_within(p, max).is_some()`, stopping at the first one).
+    fn any_within(&self, p: &Point3, max: f64) -> bool {
+        self.visit_cells(p, max, |i, _| (self.points[i as usize] - p).norm() < max)
+    }
+
+    /// Calls `visit(sample, bound)` for the samples of the cells within `ceil(max / radius)`
+    /// of `p`'s whose box lies nearer than `bound` (starting at `max`; `visit` may lower
+    /// it), own cell first; stops, returning `true`, when `visit` returns `true`.
+    fn visit_cells(
+        &self,
+        p: &Point3,
+        max: f64,
+        mut visit: impl FnMut(u32, &mut f64) -> bool,
+    ) -> bool {
         let reach = (max / self.radius).ceil().max(1.0) as i64;
         let c = self.cell(p);
-        let mut best: Option<(u32, f64)> = None;
+        let mut bound = max;
+        if self.grid.any_in(cell_key(c), |i| visit(i, &mut bound)) {
+            return true;
+        }
+        // Where `p` sits in its cell, per axis, kept inside [0, radius].
+        let r = self.radius;
+        let f: [f64; 3] = std::array::from_fn(|k| (p[k] - c[k] as f64 * r).clamp(0.0, r));
+        let margin = 1e-6 * r;
+        let gap = |k: usize, d: i64| -> f64 {
+            let g = match d {
+                0 => 0.0,
+                d if d > 0 => d as f64 * r - f[k],
+                d => f[k] + (-d - 1) as f64 * r,
+            };
+            (g - margin).max(0.0)
+        };
         for dx in -reach..=reach {
+            let gx = gap(0, dx);
             for dy in -reach..=reach {
+                let gxy = gx * gx + gap(1, dy).powi(2);
                 for dz in -reach..=reach {
-                    let key = cell_key([c[0] + dx, c[1] + dy, c[2] + dz]);
-                    let Some(list) = self.grid.get(&key) else {
+                    if dx == 0 && dy == 0 && dz == 0 {
                         continue;
-                    };
-                    for &i in list {
-                        let d = (self.points[i as usize] - p).norm();
-                        let better = match best {
-                            None => true,
-                            Some((bi, bd)) => d < bd || (d == bd && i < bi),
-                        };
-                        if d < max && better {
-                            best = Some((i, d));
-                        }
+                    }
+                    if gxy + gap(2, dz).powi(2) >= bound * bound {
+                        continue;
+                    }
+                    let key = cell_key([c[0] + dx, c[1] + dy, c[2] + dz]);
+                    if self.grid.any_in(key, |i| visit(i, &mut bound)) {
+                        return true;
                     }
                 }
             }
         }
-        best
+        false
     }
 
     /// The sample nearest to `p` (searching ever wider shells of cells), or `None` when there
@@ -267,6 +376,57 @@ mod tests {
             );
             assert_eq!(s.nearest(&p), s.brute_nearest(&p), "at {p:?}");
         }
+        // Next to the samples, where the first cell searched usually holds the answer and
+        // the others are skipped; and halfway between neighbours, where ties are likeliest.
+        for (k, a) in s.points.iter().enumerate().take(200) {
+            let b = s.points[(k * 7 + 3) % s.points.len()];
+            for p in [a + Vec3::new(1e-5, -2e-5, 3e-6), nalgebra::center(a, &b)] {
+                assert_eq!(s.nearest(&p), s.brute_nearest(&p), "at {p:?}");
+            }
+        }
+    }
+
+    /// The cell table keeps every sample of every cell through growth and probing, and
+    /// sees nothing in a cell it never filled.
+    #[test]
+    fn the_cell_table_holds_every_sample_through_growth() {
+        let mut g = CellGrid::with_capacity(1);
+        let key = |i: u32| cell_key([i as i64 % 37, i as i64 / 37, -(i as i64 % 5)]);
+        for i in 0..3000u32 {
+            g.insert(key(i), i);
+        }
+        for i in 0..3000u32 {
+            let mut seen = Vec::new();
+            g.any_in(key(i), |j| {
+                seen.push(j);
+                false
+            });
+            let want: Vec<u32> = (0..3000).rev().filter(|&j| key(j) == key(i)).collect();
+            assert_eq!(seen, want);
+        }
+        assert!(!g.any_in(cell_key([1000, 1000, 1000]), |_| true));
+    }
+
+    /// The grid's thinning keeps exactly the draws a brute-force pass over every kept point
+    /// keeps.
+    #[test]
+    fn thinning_keeps_what_a_brute_force_pass_keeps() {
+        let object = ObjectModel::new(&crate::shapes::icosphere(0.03, 3)).unwrap();
+        let table = SurfaceTable::new(&object);
+        let count = 700;
+        let s = EvenSamples::draw(&object, &table, 11, 2, count);
+        let mut rng = rng_for(11, Stage::SurfacePoint, 2, ROUND_STREAM);
+        let mut kept: Vec<Point3> = Vec::new();
+        for _ in 0..OVERSAMPLE * count {
+            if kept.len() >= count {
+                break;
+            }
+            let (_, p) = table.draw(&object, &mut rng);
+            if kept.iter().all(|q| (q - p).norm() >= s.radius) {
+                kept.push(p);
+            }
+        }
+        assert_eq!(s.points, kept);
     }
 
     #[test]

@@ -80,6 +80,20 @@ impl SurfaceTable {
         i.min(self.cumulative.len().saturating_sub(1)) as u32
     }
 
+    /// Draws the even samples round `round` will use (when its sampler uses them), so that
+    /// the draw can overlap other work; the round then finds them drawn. Changes no result.
+    pub fn prepare_round(
+        &self,
+        object: &ObjectModel,
+        params: &PlanParams,
+        settings: &Settings,
+        round: u32,
+    ) {
+        if settings.contact_search == ContactSearch::SnapToSamples && self.total() > 0.0 {
+            self.even.get(object, self, params.seed, round, settings.surface_points);
+        }
+    }
+
     /// A point drawn uniformly by area (three draws of `rng`) and its face.
     pub(crate) fn draw(&self, object: &ObjectModel, rng: &mut impl Rng) -> (u32, Point3) {
         let face = self.face(rng.random::<f64>() * self.total());

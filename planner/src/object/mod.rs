@@ -1,20 +1,21 @@
-//! The object as the queries see it: a parry3d `TriMesh` (f32 BVH) beside the f64 mesh,
-//! with outward face normals, for ray casts (contacts, sampling) and collision tests.
+//! The object as the queries see it: an f32 bounding-volume hierarchy of its triangles
+//! (`bvh`) beside the f64 mesh's outward face normals and areas, for ray casts (contacts,
+//! sampling) and collision tests.
 //!
 //! Built once per prepared mesh and shared read-only across threads.
 
-use parry3d::query::{Ray, RayCast};
-use parry3d::shape::{FeatureId, TriMesh, TriMeshFlags};
+mod bvh;
 
-use crate::math::{Point3, Vec3, from_parry_point, to_parry_point, to_parry_vec};
+use parry3d::query::Ray;
+
+use crate::math::{PPoint, Point3, Vec3, from_parry_point, to_parry_point, to_parry_vec};
 use crate::mesh::Mesh;
+
+pub(crate) use bvh::FaceBvh;
 
 /// The object could not be turned into a query structure.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ObjectError {
-    /// parry3d refused the triangle mesh.
-    #[error("the mesh cannot be indexed for ray casts: {0}")]
-    TriMesh(String),
     /// No triangles.
     #[error("the mesh has no triangles")]
     Empty,
@@ -36,7 +37,9 @@ pub struct Hit {
 /// The object mesh indexed for queries.
 #[derive(Clone)]
 pub struct ObjectModel {
-    trimesh: TriMesh,
+    vertices: Vec<PPoint>,
+    faces: Vec<[u32; 3]>,
+    bvh: FaceBvh,
     normals: Vec<Vec3>,
     areas: Vec<f64>,
 }
@@ -53,9 +56,9 @@ impl ObjectModel {
         if mesh.faces.is_empty() {
             return Err(ObjectError::Empty);
         }
-        let verts = mesh.vertices.iter().map(to_parry_point).collect();
-        let trimesh = TriMesh::with_flags(verts, mesh.faces.clone(), TriMeshFlags::empty())
-            .map_err(|e| ObjectError::TriMesh(e.to_string()))?;
+        let vertices: Vec<PPoint> = mesh.vertices.iter().map(to_parry_point).collect();
+        let faces = mesh.faces.clone();
+        let bvh = FaceBvh::new(&vertices, &faces);
         let mut normals = Vec::with_capacity(mesh.faces.len());
         let mut areas = Vec::with_capacity(mesh.faces.len());
         for f in 0..mesh.faces.len() {
@@ -64,12 +67,23 @@ impl ObjectModel {
             areas.push(len / 2.0);
             normals.push(if len > 0.0 { n / len } else { Vec3::zeros() });
         }
-        Ok(ObjectModel { trimesh, normals, areas })
+        Ok(ObjectModel { vertices, faces, bvh, normals, areas })
     }
 
-    /// The parry3d mesh (f32), in the mesh frame.
-    pub fn trimesh(&self) -> &TriMesh {
-        &self.trimesh
+    /// The hierarchy of the triangles.
+    pub(crate) fn bvh(&self) -> &FaceBvh {
+        &self.bvh
+    }
+
+    /// The f32 corners of face `f` (the vertices the hierarchy holds).
+    pub fn triangle(&self, f: u32) -> [PPoint; 3] {
+        self.faces[f as usize].map(|i| self.vertices[i as usize])
+    }
+
+    /// Bounds of the f32 vertices: `(lo, hi)`.
+    pub fn bounds(&self) -> (PPoint, PPoint) {
+        let (lo, hi) = self.bvh.bounds().unwrap_or_default(); // never empty: see `new`
+        (PPoint::from(lo), PPoint::from(hi))
     }
 
     /// Outward unit normal of face `f`.
@@ -90,21 +104,15 @@ impl ObjectModel {
     /// First surface hit of the ray `origin + t·dir`, `0 <= t <= max_dist` (`dir` unit).
     pub fn cast(&self, origin: &Point3, dir: &Vec3, max_dist: f64) -> Option<Hit> {
         let ray = Ray::new(to_parry_point(origin), to_parry_vec(dir));
-        let hit = self.trimesh.cast_local_ray_and_get_normal(&ray, max_dist as f32, false)?;
-        let face = match hit.feature {
-            FeatureId::Face(f) => f % self.normals.len() as u32,
-            _ => return None,
-        };
-        let distance = hit.time_of_impact as f64;
+        let (face, toi) = self.bvh.cast(&ray, max_dist as f32)?;
+        let distance = toi as f64;
         let point = origin + dir * distance;
         Some(Hit { distance, point, face, normal: self.normals[face as usize] })
     }
 
     /// The point of the surface at barycentric coordinates `(u, v)` of face `f`.
     pub fn surface_point(&self, f: u32, u: f64, v: f64) -> Point3 {
-        let tri = self.trimesh.triangle(f);
-        let (a, b, c) =
-            (from_parry_point(&tri.a), from_parry_point(&tri.b), from_parry_point(&tri.c));
+        let [a, b, c] = self.triangle(f).map(|p| from_parry_point(&p));
         a + (b - a) * u + (c - a) * v
     }
 }

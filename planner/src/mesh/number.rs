@@ -1,0 +1,189 @@
+//! Decimal numbers of the text readers. Plain decimals take a fast path (Clinger's): a
+//! significand of at most 19 digits that is at most 2^53, and a power of ten up to 10^22,
+//! are both exact in `f64`, so one multiplication or division gives the correctly rounded
+//! value. Anything else (more digits, larger exponents, `inf`, `nan`, malformed text) goes
+//! to Rust's own parser, so every result and every refusal is exactly `str::parse::<f64>`'s.
+
+/// Exact powers of ten in `f64`.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// `t.parse::<f64>()`, faster on plain decimals; `None` where that parse fails.
+#[inline]
+pub(crate) fn parse_f64(t: &str) -> Option<f64> {
+    fast(t.as_bytes()).or_else(|| t.parse::<f64>().ok())
+}
+
+/// The fast path: `None` when the text is not a plain decimal it can do exactly.
+#[inline]
+fn fast(b: &[u8]) -> Option<f64> {
+    let (negative, mut i) = match b.first() {
+        Some(b'-') => (true, 1),
+        Some(b'+') => (false, 1),
+        _ => (false, 0),
+    };
+    let mut m: u64 = 0;
+    let mut significant = 0u32;
+    let mut any_digit = false;
+    let mut exp: i32 = 0;
+    let mut fraction = false;
+    while let Some(&c) = b.get(i) {
+        if c.is_ascii_digit() {
+            any_digit = true;
+            let d = (c - b'0') as u64;
+            if m != 0 || d != 0 {
+                significant += 1;
+                if significant > 19 {
+                    return None;
+                }
+                m = m * 10 + d;
+            }
+            if fraction {
+                exp -= 1;
+            }
+        } else if c == b'.' && !fraction {
+            fraction = true;
+        } else {
+            break;
+        }
+        i += 1;
+    }
+    if !any_digit {
+        return None;
+    }
+    if let Some(b'e' | b'E') = b.get(i) {
+        i += 1;
+        let negative_exp = match b.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let mut e: i32 = 0;
+        let mut exp_digit = false;
+        while let Some(&c) = b.get(i).filter(|c| c.is_ascii_digit()) {
+            exp_digit = true;
+            e = (e * 10 + (c - b'0') as i32).min(100_000);
+            i += 1;
+        }
+        if !exp_digit {
+            return None;
+        }
+        exp += if negative_exp { -e } else { e };
+    }
+    if i != b.len() || m > 1 << 53 {
+        return None;
+    }
+    let v = m as f64; // exact: m <= 2^53
+    let r = if m == 0 {
+        0.0
+    } else if exp >= 0 {
+        v * *POW10.get(exp as usize)?
+    } else {
+        v / *POW10.get(exp.unsigned_abs() as usize)?
+    };
+    Some(if negative { -r } else { r })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn same(t: &str) {
+        let ours = parse_f64(t).map(f64::to_bits);
+        let std = t.parse::<f64>().ok().map(f64::to_bits);
+        assert_eq!(ours, std, "{t:?}");
+    }
+
+    #[test]
+    fn agrees_with_std_on_edge_cases() {
+        for t in [
+            "0",
+            "-0",
+            "+0",
+            "0.0",
+            "-0.0",
+            "1",
+            "1.",
+            ".5",
+            ".",
+            "-",
+            "+",
+            "",
+            "e5",
+            "1e",
+            "1e+",
+            "1e-",
+            "1e22",
+            "1e23",
+            "9007199254740992",
+            "9007199254740993",
+            "9007199254740992e22",
+            "1e-22",
+            "1e-23",
+            "0.1",
+            "0.30000000000000004",
+            "1234567890123456789",
+            "12345678901234567890",
+            "0.000000000000000000001",
+            "0.0000000000000000000000000001",
+            "00000000000000000000000000001.5",
+            "1.5e0003",
+            "1e100000000000",
+            "1e-100000000000",
+            "0e999999",
+            "inf",
+            "-inf",
+            "NaN",
+            "infinity",
+            "1..2",
+            "1.2.3",
+            "1e2.5",
+            "1_0",
+            "0x10",
+            " 1",
+            "1 ",
+            "--1",
+            "+-1",
+            "1e+-2",
+            "٣",
+        ] {
+            same(t);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn agrees_with_std_on_printed_floats(bits in any::<u64>()) {
+            let v = f64::from_bits(bits);
+            for t in [format!("{v}"), format!("{v:e}"), format!("{v:.3}"), format!("{v:.12e}")] {
+                same(&t);
+            }
+        }
+
+        #[test]
+        fn agrees_with_std_on_decimal_strings(
+            sign in "[-+]?",
+            int in "[0-9]{0,12}",
+            frac in proptest::option::of("[0-9]{0,12}"),
+            exp in proptest::option::of(-30i32..30),
+        ) {
+            let mut t = format!("{sign}{int}");
+            if let Some(f) = frac {
+                t += &format!(".{f}");
+            }
+            if let Some(e) = exp {
+                t += &format!("e{e}");
+            }
+            same(&t);
+        }
+    }
+}
