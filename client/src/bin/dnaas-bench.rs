@@ -243,13 +243,12 @@ fn run_request(args: &Args) -> Result<()> {
         // The CLI keeps the service's limits: a larger mesh is refused, so not timed.
         let limits = planner::mesh::Limits::default();
         let under_limit = faces <= limits.max_faces && size <= limits.max_bytes as u64;
-        let hash_ms = if under_limit {
-            request::time_process(&bin, &["hash", p], args.repeat)?
+        let hash_cell = if under_limit {
+            format!("{:.1}", request::time_process(&bin, &["hash", p], args.repeat)?)
         } else {
-            f64::NAN
+            "over the CLI's limit".into()
         };
-        let mut row =
-            vec![name.clone(), format!("{:.1}", size as f64 / 1e6), format!("{hash_ms:.1}")];
+        let mut row = vec![name.clone(), format!("{:.1}", size as f64 / 1e6), hash_cell];
         let w = format!("{width}");
         for threads in ["1", "2"] {
             if under_limit {

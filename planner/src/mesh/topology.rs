@@ -5,6 +5,8 @@
 
 /// A manifold edge: the two faces sharing it, and whether both traverse it the same way
 /// (which means their windings disagree).
+use rayon::prelude::*;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct FacePair {
     /// The lower face index.
@@ -79,11 +81,27 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
             *slot += 1;
         }
     }
-    for v in 0..vertices {
-        edges[start[v]..start[v + 1]].sort_unstable();
+    // The buckets, sorted in parallel by runs of whole buckets.
+    let mut runs: Vec<&mut [(u32, u32, u32, bool)]> = Vec::new();
+    let mut rest: &mut [(u32, u32, u32, bool)] = &mut edges;
+    let mut v = 0;
+    while v < vertices {
+        let from = start[v];
+        let mut to = v + 1;
+        while to < vertices && start[to + 1] - from < SORT_RUN {
+            to += 1;
+        }
+        let (run, tail) = std::mem::take(&mut rest).split_at_mut(start[to] - from);
+        runs.push(run);
+        rest = tail;
+        v = to;
     }
+    runs.into_par_iter().for_each(|run| run.sort_unstable());
     edges
 }
+
+/// Edges per parallel sorting run (whole buckets; a bucket's own order is all that counts).
+const SORT_RUN: usize = 16 * 1024;
 
 /// `pairs` (each with `f < g`) sorted by `(f, g)`: a counting sort by `f`, then each
 /// face's few pairs by `g`.
@@ -156,7 +174,7 @@ mod tests {
     /// The bucketed sorts give exactly the order of one sort of the whole list.
     #[test]
     fn bucketed_edges_and_pairs_are_in_full_sort_order() {
-        let mesh = crate::shapes::icosphere(1.0, 2);
+        let mesh = crate::shapes::icosphere(1.0, 5); // 61,440 edges: several sorting runs
         let mut tris = mesh.faces.clone();
         tris.reverse();
         tris[3].swap(0, 1);

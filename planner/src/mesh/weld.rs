@@ -5,7 +5,7 @@
 //! of the order and multiplicity of vertex records in the file: an OBJ and an STL of the same
 //! triangles give the same mesh.
 
-use std::collections::HashMap;
+use rayon::prelude::*;
 
 use crate::math::Point3;
 
@@ -15,22 +15,36 @@ pub(crate) const RELATIVE_AREA_EPS: f64 = 1e-12;
 
 /// Merges vertices whose coordinates are bit-identical, keeping the first occurrence's
 /// position in the vertex order. Returns the unique positions and the remapped triangles.
+///
+/// By sorting, not hashing: the records are sorted by (bit pattern, record index) in
+/// parallel, each run of equal patterns points at its first record, and one pass in record
+/// order numbers the first records. No input can make it slower than the sort.
 pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>, Vec<[u32; 3]>) {
-    // Lookups only; the output order is the record order, not the map's.
-    let mut first: HashMap<[u64; 3], u32> = HashMap::with_capacity(positions.len());
-    let mut unique = Vec::with_capacity(positions.len());
-    let remap: Vec<u32> = positions
-        .iter()
-        .map(|p| {
-            let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
-            *first.entry(key).or_insert_with(|| {
-                unique.push(*p);
-                (unique.len() - 1) as u32 // < positions.len() <= u32 range (builder limits)
-            })
-        })
+    let mut keyed: Vec<([u64; 3], u32)> = positions
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| ([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], i as u32)) // < u32 (builder limits)
         .collect();
+    // Keys are distinct (the index breaks ties): the order is the same on any pool.
+    keyed.par_sort_unstable();
+    let mut first = vec![0u32; positions.len()];
+    for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+        for &(_, i) in run {
+            first[i as usize] = run[0].1;
+        }
+    }
+    let mut remap = vec![0u32; positions.len()];
+    let mut unique = Vec::with_capacity(positions.len());
+    for (i, &f) in first.iter().enumerate() {
+        remap[i] = if f as usize == i {
+            unique.push(positions[i]);
+            (unique.len() - 1) as u32
+        } else {
+            remap[f as usize] // f < i: numbered already
+        };
+    }
     let tris = triangles
-        .iter()
+        .par_iter()
         .map(|t| [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]])
         .collect();
     (unique, tris)
@@ -108,6 +122,33 @@ mod tests {
         let (u, t) = weld(&pos, &[[0, 1, 3], [2, 3, 1]]);
         assert_eq!(u, vec![pos[0], pos[1], pos[3]]);
         assert_eq!(t, vec![[0, 1, 2], [0, 2, 1]]);
+    }
+
+    /// Welding equals the first-occurrence map a hash table gives, on records with many
+    /// repeats (an STL-like soup) and `-0.0` kept apart from `0.0` (the builder merges them
+    /// before welding).
+    #[test]
+    fn weld_equals_a_first_occurrence_map() {
+        use std::collections::HashMap;
+        let mut pos = Vec::new();
+        for i in 0..3000u32 {
+            let k = (i * 7919) % 500;
+            pos.push(p(k as f64 * 0.25, (k % 7) as f64, if k % 11 == 0 { -0.0 } else { 1.0 }));
+        }
+        let tris: Vec<[u32; 3]> = (0..1000).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+        let mut seen: HashMap<[u64; 3], u32> = HashMap::new();
+        let mut unique = Vec::new();
+        let remap: Vec<u32> = pos
+            .iter()
+            .map(|q| {
+                *seen.entry([q.x.to_bits(), q.y.to_bits(), q.z.to_bits()]).or_insert_with(|| {
+                    unique.push(*q);
+                    unique.len() as u32 - 1
+                })
+            })
+            .collect();
+        let want: Vec<[u32; 3]> = tris.iter().map(|t| t.map(|i| remap[i as usize])).collect();
+        assert_eq!(weld(&pos, &tris), (unique, want));
     }
 
     #[test]

@@ -19,6 +19,7 @@
 
 use parry3d::query::Ray;
 use parry3d::query::details::local_ray_intersection_with_triangle;
+use rayon::prelude::*;
 
 use crate::math::PPoint;
 
@@ -55,7 +56,7 @@ impl FaceBvh {
     pub(crate) fn new(vertices: &[PPoint], faces: &[[u32; 3]]) -> FaceBvh {
         let corners_of = |f: u32| faces[f as usize].map(|i| vertices[i as usize]);
         let centroids: Vec<[f32; 3]> =
-            (0..faces.len() as u32).map(|f| box_centre(&corners_of(f))).collect();
+            (0..faces.len() as u32).into_par_iter().map(|f| box_centre(&corners_of(f))).collect();
         let (mut clo, mut chi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
         for c in &centroids {
             for k in 0..3 {
@@ -64,14 +65,15 @@ impl FaceBvh {
             }
         }
         let mut keyed: Vec<(u64, u32)> = centroids
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(f, c)| (morton(c, &clo, &chi), f as u32)) // f < max_faces <= u32
             .collect();
-        keyed.sort_unstable();
+        // Keys are distinct (the face breaks ties): the order is the same on any pool.
+        keyed.par_sort_unstable();
         let codes: Vec<u64> = keyed.iter().map(|k| k.0).collect();
         let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
-        let corners: Vec<[PPoint; 3]> = order.iter().map(|&f| corners_of(f)).collect();
+        let corners: Vec<[PPoint; 3]> = order.par_iter().map(|&f| corners_of(f)).collect();
         let mut nodes = if order.is_empty() { Vec::new() } else { build(&codes, &corners, 0).0 };
         let bounds = nodes.first().map(|n| (n.lo, n.hi));
         // Every box widened by a millionth of its size, so that rounding in the ray's box

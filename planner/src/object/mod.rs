@@ -7,6 +7,7 @@
 mod bvh;
 
 use parry3d::query::Ray;
+use rayon::prelude::*;
 
 use crate::math::{PPoint, Point3, Vec3, from_parry_point, to_parry_point, to_parry_vec};
 use crate::mesh::Mesh;
@@ -58,15 +59,21 @@ impl ObjectModel {
         }
         let vertices: Vec<PPoint> = mesh.vertices.iter().map(to_parry_point).collect();
         let faces = mesh.faces.clone();
-        let bvh = FaceBvh::new(&vertices, &faces);
-        let mut normals = Vec::with_capacity(mesh.faces.len());
-        let mut areas = Vec::with_capacity(mesh.faces.len());
-        for f in 0..mesh.faces.len() {
-            let n = mesh.face_cross(f);
-            let len = n.norm();
-            areas.push(len / 2.0);
-            normals.push(if len > 0.0 { n / len } else { Vec3::zeros() });
-        }
+        // The hierarchy beside the normals and areas (each face's own arithmetic: the same
+        // on any pool).
+        let (bvh, (normals, areas)) = rayon::join(
+            || FaceBvh::new(&vertices, &faces),
+            || {
+                (0..mesh.faces.len())
+                    .into_par_iter()
+                    .map(|f| {
+                        let n = mesh.face_cross(f);
+                        let len = n.norm();
+                        (if len > 0.0 { n / len } else { Vec3::zeros() }, len / 2.0)
+                    })
+                    .unzip()
+            },
+        );
         Ok(ObjectModel { vertices, faces, bvh, normals, areas })
     }
 

@@ -34,9 +34,9 @@ pub struct PreparedMesh {
 impl PreparedMesh {
     /// Indexes a loaded mesh.
     pub fn new(loaded: LoadedMesh) -> Result<PreparedMesh, PlanError> {
-        let object = ObjectModel::new(&loaded.mesh)?;
+        let (object, hash) = rayon::join(|| ObjectModel::new(&loaded.mesh), || loaded.mesh.hash());
+        let object = object?;
         let surface = SurfaceTable::new(&object);
-        let hash = loaded.mesh.hash();
         Ok(PreparedMesh { mesh: loaded.mesh, report: loaded.report, hash, object, surface })
     }
 
