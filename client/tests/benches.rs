@@ -63,3 +63,48 @@ fn dnaas_fig5_writes_a_png_of_three_histograms() {
     let height = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
     assert_eq!((width, height), (900, 40 + 3 * 200 + 50));
 }
+
+/// `dnaas-bench --request` prints its three tables: the step-by-step profile with 1 and 2
+/// threads, the whole `dnaas` process, and the growth table whose faces multiply by 4 per
+/// level with a time and a peak memory per row.
+#[test]
+fn dnaas_bench_request_profiles_whole_requests() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        env!("CARGO_BIN_EXE_dnaas-bench"),
+        &["--request", "--max-level", "0", "--repeat", "1"],
+        dir.path(),
+    );
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{err}");
+    let cells = |l: &str| -> Vec<String> {
+        l.trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+    };
+    let profile: Vec<Vec<String>> = out
+        .lines()
+        .take_while(|l| !l.starts_with("Whole process"))
+        .filter(|l| l.starts_with("| cylinder 3x6 cm | 284 |"))
+        .map(cells)
+        .collect();
+    assert_eq!(profile.len(), 2, "one profile row per thread count:\n{out}");
+    for row in &profile {
+        // 3 label columns, 15 steps, the request: every one a time.
+        let t: Vec<f64> = row[3..].iter().map(|c| c.parse().unwrap()).collect();
+        assert_eq!(t.len(), 16, "{row:?}");
+        assert!(t.iter().all(|&x| x >= 0.0) && t[15] > 0.0, "{row:?}");
+        assert!(t[15] >= t[1], "the request is shorter than its parse: {row:?}");
+    }
+    assert!(out.contains("Whole process"), "{out}");
+    let growth: Vec<Vec<String>> = out
+        .lines()
+        .skip_while(|l| !l.starts_with("Growth"))
+        .filter(|l| l.starts_with("| cylinder"))
+        .map(cells)
+        .collect();
+    let faces: Vec<usize> = growth.iter().map(|r| r[1].parse().unwrap()).collect();
+    assert_eq!(faces, [284, 1136, 4544], "{out}");
+    for r in &growth {
+        let (ms, peak): (f64, f64) = (r[2].parse().unwrap(), r[4].parse().unwrap());
+        assert!(ms > 0.0 && peak > 0.0, "{r:?}");
+    }
+}

@@ -48,7 +48,8 @@ struct Args {
     profile: String,
     /// Profile whole requests instead: every load step and stage from an OBJ file, with 1
     /// and 2 threads, the whole `dnaas` process beside it, and faces vs time and memory
-    /// from 284 faces to over a million.
+    /// from the first object as given to `--max-level` + 2 subdivisions (284 faces to over
+    /// a million by default).
     #[arg(long)]
     request: bool,
     /// (Internal) one request from this OBJ file, printing faces, ms, the resident set
@@ -183,23 +184,26 @@ fn run_request(args: &Args) -> Result<()> {
     let objects = bench_objects(args.meshes.as_deref())?;
     let dir = TempDir::new()?;
     let (first, first_width, first_mesh) = &objects[0];
-    // (label, width, file): every object at level 4, and the first at level 6.
+    // (label, width, file): every object at `--max-level` (4: 72,704 faces for the endstop
+    // holder), and the first two levels further (6: 1,163,264), which the growth table
+    // climbs to.
+    let (level, top) = (args.max_level, args.max_level + 2);
     let mut files = Vec::new();
     let mut growth = Vec::new();
     let mut mesh = first_mesh.clone();
-    for level in 0..=6 {
-        if level > 0 {
+    for l in 0..=top {
+        if l > 0 {
             mesh = subdivide(&mesh);
         }
-        let path = request::write_obj(dir.path(), &format!("growth{level}"), &mesh)?;
-        if level == 4 || level == 6 {
+        let path = request::write_obj(dir.path(), &format!("growth{l}"), &mesh)?;
+        if l == level || l == top {
             files.push((first.clone(), *first_width, path.clone()));
         }
         growth.push(path);
     }
     for (name, width, base) in &objects[1..] {
         let mut m = base.clone();
-        for _ in 0..4 {
+        for _ in 0..level {
             m = subdivide(&m);
         }
         let stem = name.replace(|c: char| !c.is_ascii_alphanumeric(), "_");

@@ -140,12 +140,11 @@ fn parse_obj_in(
     if let Some(raw) = chunked.flatten() {
         return Ok(raw);
     }
-    match read(text, 1, true, scale, limits, false) {
+    match read(text, true, scale, limits, false) {
         Ok(r) => finish(r),
         Err(Stop::Bad(e)) => Err(e),
-        Err(Stop::Serial) => {
-            Err(MeshError::Internal { detail: "serial OBJ reading deferred".into() })
-        }
+        // Only a chunk defers; the whole-file reading never does.
+        Err(Stop::Serial) => Err(MeshError::Internal { detail: "OBJ reading deferred".into() }),
     }
 }
 
@@ -202,22 +201,22 @@ fn parse_chunks(
         .map(|(k, r)| {
             let piece = &text[r.clone()];
             let lines = piece.bytes().filter(|&c| c == b'\n').count();
-            (read(piece, 1, k == last, scale, limits, true), lines)
+            (read(piece, k == last, scale, limits, true), lines)
         })
         .collect();
     let mut all: Option<Reading> = None;
-    let mut first_line = 0usize;
+    let mut lines_before = 0usize;
     for (reading, lines) in readings {
         let mut r = reading.ok()?;
         let shift = |at: Location| match at {
-            Location::Line(l) => Location::Line(l + first_line),
+            Location::Line(l) => Location::Line(l + lines_before),
             other => other,
         };
         r.unknown = r.unknown.map(|(at, k)| (shift(at), k));
         for fwd in [&mut r.ix.fwd_v, &mut r.ix.fwd_vt, &mut r.ix.fwd_vn] {
             fwd.0 = fwd.0.map(|(m, at)| (m, shift(at)));
         }
-        first_line += lines;
+        lines_before += lines;
         all = Some(match all {
             None => r,
             Some(mut acc) => {
@@ -267,13 +266,12 @@ impl Reading {
     }
 }
 
-/// Reads the lines of `text` (the first numbered `first_line`); `last` when `text` runs
-/// to the end of the file (an open continuation is then flushed). In `chunked` mode any
-/// error becomes [`Stop::Serial`], and relative indices are resolved against this text's
-/// own vertices and recorded.
+/// Reads the lines of `text` (numbered from 1); `last` when `text` runs to the end of the
+/// file (an open continuation is then flushed). In `chunked` mode any error becomes
+/// [`Stop::Serial`], and relative indices are resolved against this text's own vertices
+/// and recorded.
 fn read(
     text: &str,
-    first_line: usize,
     last: bool,
     scale: f64,
     limits: Limits,
@@ -297,7 +295,7 @@ fn read(
         let trimmed = physical.trim_end_matches(super::text::is_space);
         if let Some(head) = trimmed.strip_suffix('\\') {
             if pending.is_empty() {
-                pending_start = first_line + i;
+                pending_start = i + 1;
             }
             pending.push_str(head);
             pending.push(' ');
@@ -305,7 +303,7 @@ fn read(
         }
         let joined: String;
         let (line_no, logical): (usize, &str) = if pending.is_empty() {
-            (first_line + i, trimmed)
+            (i + 1, trimmed)
         } else {
             pending.push_str(trimmed);
             joined = std::mem::take(&mut pending);
