@@ -81,8 +81,9 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
             *slot += 1;
         }
     }
-    // The buckets, sorted in parallel by runs of whole buckets.
-    let mut runs: Vec<&mut [(u32, u32, u32, bool)]> = Vec::new();
+    // The buckets, each sorted on its own (they are small), in parallel runs of whole
+    // buckets.
+    let mut runs: Vec<(&mut [(u32, u32, u32, bool)], std::ops::Range<usize>)> = Vec::new();
     let mut rest: &mut [(u32, u32, u32, bool)] = &mut edges;
     let mut v = 0;
     while v < vertices {
@@ -92,11 +93,16 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
             to += 1;
         }
         let (run, tail) = std::mem::take(&mut rest).split_at_mut(start[to] - from);
-        runs.push(run);
+        runs.push((run, v..to));
         rest = tail;
         v = to;
     }
-    runs.into_par_iter().for_each(|run| run.sort_unstable());
+    runs.into_par_iter().for_each(|(run, buckets)| {
+        let base = start[buckets.start];
+        for b in buckets {
+            run[start[b] - base..start[b + 1] - base].sort_unstable();
+        }
+    });
     edges
 }
 
