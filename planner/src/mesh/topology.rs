@@ -83,8 +83,8 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
     }
     // The buckets, each sorted on its own (they are small), in parallel runs of whole
     // buckets.
-    let mut runs: Vec<(&mut [(u32, u32, u32, bool)], std::ops::Range<usize>)> = Vec::new();
-    let mut rest: &mut [(u32, u32, u32, bool)] = &mut edges;
+    let mut runs: Vec<(&mut [Edge], std::ops::Range<usize>)> = Vec::new();
+    let mut rest: &mut [Edge] = &mut edges;
     let mut v = 0;
     while v < vertices {
         let from = start[v];
@@ -105,6 +105,9 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u32, u32, u32, bool)> {
     });
     edges
 }
+
+/// An edge of a face: `(lo, hi, face, forward)`.
+type Edge = (u32, u32, u32, bool);
 
 /// Edges per parallel sorting run (whole buckets; a bucket's own order is all that counts).
 const SORT_RUN: usize = 16 * 1024;
