@@ -168,7 +168,10 @@ fn chunk_bounds(text: &str, parts: usize, min_bytes: usize) -> Vec<std::ops::Ran
                 break None;
             };
             let at = cut + nl;
-            let line = &bytes[..at];
+            // This physical line only (a scan never crosses a line feed, so the cuts cost
+            // one pass over the file whatever it holds).
+            let from = bytes[..at].iter().rposition(|&c| c == b'\n').map_or(0, |i| i + 1);
+            let line = &bytes[from..at];
             let last = line.iter().rposition(|&c| !super::text::is_space_byte(c));
             if last.is_none_or(|j| line[j] != b'\\') {
                 break Some(at + 1);
@@ -637,6 +640,19 @@ mod tests {
             let piece = &text[r];
             assert!(piece.ends_with('\n') && !piece.trim_end().ends_with('\\'), "{piece:?}");
         }
+        // A line feed after a continued line ends a line that does not continue, and a long
+        // run of them is cut in one pass (scanning back over every earlier line feed, as a
+        // first version did, takes tens of seconds here).
+        let mut text = String::from("v 0 0 0\nv 1 0 0\nv 0 1 \\\n0\n \\\n");
+        text += &"\n".repeat(300_000);
+        text += "v 0 0 1\nf 1 2 3\n";
+        let started = std::time::Instant::now();
+        let chunks = chunk_bounds(&text, 4, 1 << 16);
+        assert!(chunks.len() > 1, "{chunks:?}");
+        assert!(started.elapsed().as_secs() < 5, "cutting took {:?}", started.elapsed());
+        let serial = parse_obj_in(text.as_bytes(), 1.0, limits, 1, usize::MAX);
+        assert_eq!(parse_obj_in(text.as_bytes(), 1.0, limits, 4, 1 << 16), serial);
+        assert_eq!(serial.map(|r| r.triangles.len()), Ok(1));
     }
 
     #[test]
