@@ -460,10 +460,14 @@ fn face<'a>(
     let first = b.triangle_count();
     b.push_polygon(corners, at)?;
     if let (Some(out), false) = (relative, rel.is_empty()) {
+        let mut is_rel = vec![false; corners.len()];
+        for &c in &rel {
+            is_rel[c] = true;
+        }
         // Fan triangle j has corners (0, j + 1, j + 2) of the polygon.
         for j in 0..b.triangle_count() - first {
             for (slot, c) in [(0, 0), (1, j + 1), (2, j + 2)] {
-                if rel.contains(&c) {
+                if is_rel[c] {
                     out.push(3 * (first + j) + slot);
                 }
             }
@@ -653,6 +657,21 @@ mod tests {
         let serial = parse_obj_in(text.as_bytes(), 1.0, limits, 1, usize::MAX);
         assert_eq!(parse_obj_in(text.as_bytes(), 1.0, limits, 4, 1 << 16), serial);
         assert_eq!(serial.map(|r| r.triangles.len()), Ok(1));
+        // A polygon of 200,000 relative corners inside a chunk is read in linear time, and
+        // as the serial reading reads it.
+        let mut text = "v 0 0 0\nv 1 0 0\nv 0 1 0\n".repeat(4);
+        text += "v 1 1 0\n";
+        text += &"# padding\n".repeat(20_000);
+        text += "f";
+        for k in 0..200_000 {
+            text += [" -1", " -2", " -3", " -4"][k % 4];
+        }
+        text += "\n";
+        let started = std::time::Instant::now();
+        let serial = parse_obj_in(text.as_bytes(), 1.0, limits, 1, usize::MAX);
+        assert_eq!(parse_obj_in(text.as_bytes(), 1.0, limits, 2, 1 << 16), serial);
+        assert!(started.elapsed().as_secs() < 5, "reading took {:?}", started.elapsed());
+        assert_eq!(serial.map(|r| r.triangles.len()), Ok(199_998));
     }
 
     #[test]
