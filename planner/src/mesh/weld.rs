@@ -23,7 +23,8 @@ pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>
     let mut keyed: Vec<([u64; 3], u32)> = positions
         .par_iter()
         .enumerate()
-        .map(|(i, p)| ([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], i as u32)) // < u32 (builder limits)
+        // i < u32::MAX: the builder's vertex limit.
+        .map(|(i, p)| ([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], i as u32))
         .collect();
     // Keys are distinct (the index breaks ties): the order is the same on any pool.
     keyed.par_sort_unstable();
