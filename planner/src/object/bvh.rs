@@ -160,18 +160,19 @@ impl FaceBvh {
         mut keep: impl FnMut(&[f32; 3], &[f32; 3]) -> bool,
         mut hits: impl FnMut(u32, &[PPoint; 3]) -> bool,
     ) -> Option<u32> {
-        let mut stack: Vec<u32> = Vec::with_capacity(32);
+        // The cast's stack (no allocation per search: the collision check runs many).
+        let mut stack = Stack::new();
         if !self.nodes.is_empty() {
-            stack.push(0);
+            stack.push((0, 0.0));
         }
-        while let Some(i) = stack.pop() {
+        while let Some((i, _)) = stack.pop() {
             let node = &self.nodes[i as usize];
             if !keep(&node.lo, &node.hi) {
                 continue;
             }
             if node.count == 0 {
-                stack.push(i + node.index);
-                stack.push(i + 1);
+                stack.push((i + node.index, 0.0));
+                stack.push((i + 1, 0.0));
                 continue;
             }
             let start = node.index as usize;

@@ -89,9 +89,19 @@ impl SurfaceTable {
         settings: &Settings,
         round: u32,
     ) {
-        if settings.contact_search == ContactSearch::SnapToSamples && self.total() > 0.0 {
-            self.even.get(object, self, params.seed, round, settings.surface_points);
-        }
+        self.round_samples(object, params, settings, round);
+    }
+
+    /// The even samples of `round`, drawn or from the memo, when its sampler uses them.
+    fn round_samples(
+        &self,
+        object: &ObjectModel,
+        params: &PlanParams,
+        settings: &Settings,
+        round: u32,
+    ) -> Option<Arc<EvenSamples>> {
+        (settings.contact_search == ContactSearch::SnapToSamples && self.total() > 0.0)
+            .then(|| self.even.get(object, self, params.seed, round, settings.surface_points))
     }
 
     /// A point drawn uniformly by area (three draws of `rng`) and its face.
@@ -145,8 +155,7 @@ impl<'a> SampleRound<'a> {
         settings: &'a Settings,
         round: u32,
     ) -> SampleRound<'a> {
-        let even = (settings.contact_search == ContactSearch::SnapToSamples && table.total() > 0.0)
-            .then(|| table.even.get(object, table, params.seed, round, settings.surface_points));
+        let even = table.round_samples(object, params, settings, round);
         let mu = sampling_friction(settings, round);
         SampleRound { object, table, params, settings, round, mu, even }
     }
