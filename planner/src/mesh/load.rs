@@ -131,20 +131,28 @@ pub const MAX_PLAUSIBLE_DIAGONAL: f64 = 10.0;
 /// binary STL too when the content is not text and at least a header long (so a binary
 /// STL whose size disagrees with its facet count is reported as such); otherwise OBJ.
 pub fn detect_format(bytes: &[u8]) -> MeshFormat {
+    detect(bytes).0
+}
+
+/// [`detect_format`], with the text check it made on the way (when it made one), so that
+/// the text readers need not make it again.
+fn detect(bytes: &[u8]) -> (MeshFormat, Option<Result<&str, MeshError>>) {
     if binary_stl_facets(bytes).is_some() {
-        return MeshFormat::StlBinary;
+        return (MeshFormat::StlBinary, None);
     }
-    if bytes.len() >= super::parse_stl::STL_HEADER && is_binary(bytes) {
-        return MeshFormat::StlBinary;
+    // Not text (invalid UTF-8 or control bytes) and at least a header long: binary STL.
+    let text = (bytes.len() >= super::parse_stl::STL_HEADER).then(|| as_text(bytes));
+    if let Some(Err(_)) = text {
+        return (MeshFormat::StlBinary, text);
     }
     let body = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
     let start = body.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(body.len());
     let head = &body[start..];
     let solid = head.starts_with(b"solid") && head.get(5).is_none_or(|b| b.is_ascii_whitespace());
     if solid && head.windows(5).any(|w| w == b"facet") {
-        MeshFormat::StlAscii
+        (MeshFormat::StlAscii, text)
     } else {
-        MeshFormat::Obj
+        (MeshFormat::Obj, text)
     }
 }
 
@@ -190,10 +198,15 @@ pub fn load_observed(
     }
     guarded(|| {
         let scale = opts.units.to_metres();
-        let raw = match opts.format.unwrap_or_else(|| detect_format(bytes)) {
-            MeshFormat::Obj => parse_obj(bytes, scale, opts.limits)?,
+        let (format, checked) = match opts.format {
+            Some(format) => (format, None),
+            None => detect(bytes),
+        };
+        let text = || checked.unwrap_or_else(|| as_text(bytes));
+        let raw = match format {
+            MeshFormat::Obj => parse_obj(text()?, scale, opts.limits)?,
             MeshFormat::StlBinary => parse_stl_binary(bytes, scale, opts.limits)?,
-            MeshFormat::StlAscii => parse_stl_ascii(bytes, scale, opts.limits)?,
+            MeshFormat::StlAscii => parse_stl_ascii(text()?, scale, opts.limits)?,
         };
         on_step(LoadStep::Parse);
         repair(raw, opts, &mut on_step)
@@ -409,7 +422,7 @@ mod tests {
     fn readme_topology_of_the_files_as_is() {
         for (name, pieces, dropped) in [("dnaas_gearbox.obj", 9, 16), ("dnaas_mount1.obj", 3, 4)] {
             let Some(bytes) = shared::read_shared_mesh(name) else { return };
-            let raw = parse_obj(&bytes, 1.0, Limits::default()).unwrap();
+            let raw = parse_obj(as_text(&bytes).unwrap(), 1.0, Limits::default()).unwrap();
             let (welded, tris) = weld(&raw.positions, &raw.triangles);
             let stats = edge_stats(&tris);
             let o = orient(&welded, &tris, &stats);

@@ -19,40 +19,36 @@ pub(crate) fn parse_f64(t: &str) -> Option<f64> {
 /// The fast path: `None` when the text is not a plain decimal it can do exactly.
 #[inline]
 fn fast(b: &[u8]) -> Option<f64> {
-    let (negative, mut i) = match b.first() {
+    scan(b).filter(|&(_, n)| n == b.len()).map(|(v, _)| v)
+}
+
+/// The fast path on the longest plain decimal at the start of `b`: its value and length,
+/// or `None` when there is none it can do exactly. A caller that finds the number followed
+/// by anything but the end of its token must parse the token with [`parse_f64`] instead.
+#[inline]
+pub(crate) fn scan(b: &[u8]) -> Option<(f64, usize)> {
+    let (negative, sign) = match b.first() {
         Some(b'-') => (true, 1),
         Some(b'+') => (false, 1),
         _ => (false, 0),
     };
-    let mut m: u64 = 0;
-    let mut significant = 0u32;
-    let mut any_digit = false;
-    let mut exp: i32 = 0;
-    let mut fraction = false;
-    while let Some(&c) = b.get(i) {
-        if c.is_ascii_digit() {
-            any_digit = true;
-            let d = (c - b'0') as u64;
-            if m != 0 || d != 0 {
-                significant += 1;
-                if significant > 19 {
-                    return None;
-                }
-                m = m * 10 + d;
-            }
-            if fraction {
-                exp -= 1;
-            }
-        } else if c == b'.' && !fraction {
-            fraction = true;
-        } else {
-            break;
-        }
-        i += 1;
+    // With at most 19 digits in all, the significand cannot overflow and is simply
+    // accumulated; a longer one is read again counting only its significant digits.
+    let (mut i, mut m, int_digits) = digit_run(b, sign, 0);
+    let mut frac_digits = 0;
+    if b.get(i) == Some(&b'.') {
+        (i, m, frac_digits) = digit_run(b, i + 1, m);
     }
-    if !any_digit {
+    if int_digits + frac_digits == 0 {
         return None;
     }
+    let mut exp = if int_digits + frac_digits > 19 {
+        let (long, exp) = long_significand(&b[sign..i])?;
+        m = long;
+        exp
+    } else {
+        -(frac_digits as i32) // at most 19
+    };
     if let Some(b'e' | b'E') = b.get(i) {
         i += 1;
         let negative_exp = match b.get(i) {
@@ -78,7 +74,7 @@ fn fast(b: &[u8]) -> Option<f64> {
         }
         exp += if negative_exp { -e } else { e };
     }
-    if i != b.len() || m > 1 << 53 {
+    if m > 1 << 53 {
         return None;
     }
     let v = m as f64; // exact: m <= 2^53
@@ -89,7 +85,41 @@ fn fast(b: &[u8]) -> Option<f64> {
     } else {
         v / *POW10.get(exp.unsigned_abs() as usize)?
     };
-    Some(if negative { -r } else { r })
+    Some((if negative { -r } else { r }, i))
+}
+
+/// The digits from `b[i]` on, accumulated onto `m` (wrapping: the caller bounds the
+/// count): the index after them, the new `m`, and how many there were.
+#[inline]
+fn digit_run(b: &[u8], mut i: usize, mut m: u64) -> (usize, u64, usize) {
+    let from = i;
+    while let Some(d) = b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10) {
+        m = m.wrapping_mul(10).wrapping_add(d as u64);
+        i += 1;
+    }
+    (i, m, i - from)
+}
+
+/// A significand of digits with one optional `.`, and its power of ten, with leading
+/// zeros not counted; `None` past 19 significant digits.
+fn long_significand(b: &[u8]) -> Option<(u64, i32)> {
+    let (mut m, mut significant, mut exp, mut fraction) = (0u64, 0u32, 0i32, false);
+    for &c in b {
+        if c == b'.' {
+            fraction = true;
+            continue;
+        }
+        let d = (c - b'0') as u64; // the caller's digit runs: only digits and one '.'
+        if m != 0 || d != 0 {
+            significant += 1;
+            if significant > 19 {
+                return None;
+            }
+            m = m * 10 + d;
+        }
+        exp = exp.saturating_sub(fraction as i32);
+    }
+    Some((m, exp))
 }
 
 #[cfg(test)]

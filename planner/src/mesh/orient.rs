@@ -72,24 +72,6 @@ pub(crate) fn orient(
     stats: &EdgeStats,
 ) -> Orientation {
     let n = triangles.len();
-    // Compressed adjacency through manifold edges, neighbours ascending by face index.
-    let mut offsets = vec![0usize; n + 1];
-    for p in &stats.pairs {
-        offsets[p.f as usize + 1] += 1;
-        offsets[p.g as usize + 1] += 1;
-    }
-    for i in 0..n {
-        offsets[i + 1] += offsets[i];
-    }
-    let mut fill = offsets.clone();
-    let mut adj = vec![(0u32, false); offsets[n]];
-    for p in &stats.pairs {
-        adj[fill[p.f as usize]] = (p.g, p.same_direction);
-        fill[p.f as usize] += 1;
-        adj[fill[p.g as usize]] = (p.f, p.same_direction);
-        fill[p.g as usize] += 1;
-    }
-
     // Breadth-first walk: parity[f] = f must be reversed to agree with its patch's seed.
     const NONE: u32 = u32::MAX;
     let mut patch_of = vec![NONE; n];
@@ -108,7 +90,7 @@ pub(crate) fn orient(
         while head < order.len() {
             let f = order[head] as usize;
             head += 1;
-            for &(g, same) in &adj[offsets[f]..offsets[f + 1]] {
+            for (g, same) in stats.neighbours[f].iter() {
                 if patch_of[g as usize] == NONE {
                     patch_of[g as usize] = id;
                     parity[g as usize] = parity[f] ^ same;
@@ -132,10 +114,10 @@ pub(crate) fn orient(
 
     let mut out = Orientation { patches: patches.len(), ..Default::default() };
     let mut conflicted = vec![false; patches.len()];
-    for p in &stats.pairs {
-        if p.same_direction ^ parity[p.f as usize] ^ parity[p.g as usize] {
+    for (f, g, same) in stats.pairs() {
+        if same ^ parity[f as usize] ^ parity[g as usize] {
             out.conflicts += 1;
-            conflicted[patch_of[p.f as usize] as usize] = true;
+            conflicted[patch_of[f as usize] as usize] = true;
         }
     }
     for (k, patch) in patches.iter_mut().enumerate() {

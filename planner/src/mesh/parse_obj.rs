@@ -11,7 +11,7 @@
 use super::Limits;
 use super::error::{IndexKind, Location, MeshError, excerpt};
 use super::raw::{RawBuilder, RawMesh};
-use super::text::{as_text, tokens_before_comment};
+use super::text::tokens_before_comment;
 
 /// OBJ statements that carry nothing we use; skipped silently.
 const IGNORED: &[&str] = &[
@@ -106,6 +106,8 @@ struct Reading {
     b: RawBuilder,
     ix: Indexing,
     statements: usize,
+    /// Physical lines read (without the end-of-file flush).
+    lines: usize,
     unknown: Option<(Location, String)>,
     unknown_count: usize,
     /// In a chunk: positions in `b`'s triangles (flattened) of corners given by relative
@@ -116,31 +118,30 @@ struct Reading {
 /// Files at least this large are read in parallel chunks.
 const PARALLEL_BYTES: usize = 1 << 20;
 
-/// Parses an OBJ file, scaling coordinates by `scale` (to metres) under `limits`.
+/// Parses an OBJ file (already checked to be text: [`as_text`](super::text::as_text)), scaling coordinates by `scale` (to metres) under `limits`.
 ///
 /// A large file is cut at line ends into one chunk per thread, read in parallel and joined
 /// in file order; a chunk that meets anything it cannot judge alone (an error, a count
 /// limit, a relative index into an earlier chunk) sends the whole file to the serial
 /// reading, so every result and every error is exactly the serial reading's.
-pub(crate) fn parse_obj(bytes: &[u8], scale: f64, limits: Limits) -> Result<RawMesh, MeshError> {
-    parse_obj_in(bytes, scale, limits, rayon::current_num_threads(), PARALLEL_BYTES)
+pub(crate) fn parse_obj(text: &str, scale: f64, limits: Limits) -> Result<RawMesh, MeshError> {
+    parse_obj_in(text, scale, limits, rayon::current_num_threads(), PARALLEL_BYTES)
 }
 
 /// [`parse_obj`] in at most `parts` chunks, for a file of at least `min_bytes`.
 fn parse_obj_in(
-    bytes: &[u8],
+    text: &str,
     scale: f64,
     limits: Limits,
     parts: usize,
     min_bytes: usize,
 ) -> Result<RawMesh, MeshError> {
-    let text = as_text(bytes)?;
     let chunks = chunk_bounds(text, parts, min_bytes);
     let chunked = (chunks.len() > 1).then(|| parse_chunks(text, &chunks, scale, limits));
     if let Some(raw) = chunked.flatten() {
         return Ok(raw);
     }
-    match read(text, true, scale, limits, false) {
+    match read(text, true, scale, limits, false, true) {
         Ok(r) => finish(r),
         Err(Stop::Bad(e)) => Err(e),
         // Only a chunk defers; the whole-file reading never does.
@@ -198,19 +199,18 @@ fn parse_chunks(
 ) -> Option<RawMesh> {
     use rayon::prelude::*;
     let last = chunks.len() - 1;
-    let readings: Vec<(Result<Reading, Stop>, usize)> = chunks
+    let readings: Vec<Result<Reading, Stop>> = chunks
         .par_iter()
         .enumerate()
-        .map(|(k, r)| {
-            let piece = &text[r.clone()];
-            let lines = piece.bytes().filter(|&c| c == b'\n').count();
-            (read(piece, k == last, scale, limits, true), lines)
-        })
+        .map(|(k, r)| read(&text[r.clone()], k == last, scale, limits, true, true))
         .collect();
     let mut all: Option<Reading> = None;
     let mut lines_before = 0usize;
-    for (reading, lines) in readings {
+    for reading in readings {
         let mut r = reading.ok()?;
+        // A chunk other than the last ends with a line feed, which it does not split on:
+        // it read as many lines as it holds line feeds.
+        let lines = r.lines;
         let shift = |at: Location| match at {
             Location::Line(l) => Location::Line(l + lines_before),
             other => other,
@@ -279,9 +279,15 @@ fn read(
     scale: f64,
     limits: Limits,
     chunked: bool,
+    quick: bool,
 ) -> Result<Reading, Stop> {
+    // Room for about twice the records of a typical file (a vertex line takes some 30
+    // bytes, and there are about two faces per vertex), so they are rarely moved; pages
+    // that are not written cost nothing.
+    let b = RawBuilder::with_capacity(scale, limits, text.len() / 40, text.len() / 20);
     let mut r = Reading {
-        b: RawBuilder::new(scale, limits),
+        b,
+        lines: 0,
         ix: Indexing::default(),
         statements: 0,
         unknown: None,
@@ -295,6 +301,22 @@ fn read(
     // The extra empty line flushes a continuation left open at the end of the file.
     let tail = last.then_some("");
     for (i, physical) in body.split('\n').chain(tail).enumerate() {
+        r.lines = i + 1;
+        // The common lines first (only outside a continuation: a continued line's next
+        // physical line is part of it).
+        let quick_read = (quick && pending.is_empty()).then(|| quick_line(physical, &mut corners));
+        if let Some(line) = quick_read.flatten() {
+            let at = Location::Line(i + 1);
+            r.statements += 1;
+            let done = match line {
+                Quick::Vertex(xyz) => r.b.push_vertex(xyz, at),
+                Quick::Face => plain_face(&mut r.b, &mut r.ix, &corners, at),
+            };
+            if let Err(e) = done {
+                return Err(if chunked { Stop::Serial } else { Stop::Bad(e) });
+            }
+            continue;
+        }
         let trimmed = physical.trim_end_matches(super::text::is_space);
         if let Some(head) = trimmed.strip_suffix('\\') {
             if pending.is_empty() {
@@ -409,10 +431,7 @@ fn face<'a>(
         // The common corner, a plain 1-based vertex index, without the general path's
         // splitting; anything else (signs, slashes, zero, overflow) takes that path.
         if let Some(i) = plain_index(t) {
-            let count = b.vertex_count();
-            if i as usize >= count {
-                ix.fwd_v.note(i as u64, at);
-            }
+            note_forward(b, ix, i, at);
             corners.push(i);
             continue;
         }
@@ -476,6 +495,116 @@ fn face<'a>(
     Ok(())
 }
 
+/// Notes a corner's vertex index `i` (0-based) that refers past the vertices read so far.
+#[inline]
+fn note_forward(b: &RawBuilder, ix: &mut Indexing, i: u32, at: Location) {
+    if i as usize >= b.vertex_count() {
+        ix.fwd_v.note(i as u64, at);
+    }
+}
+
+/// A line the quick path read.
+enum Quick {
+    /// `v x y z`.
+    Vertex([f64; 3]),
+    /// `f` with plain corners, now in the caller's corner buffer.
+    Face,
+}
+
+/// The common lines, read in one pass over their bytes: `v` and exactly three numbers, or
+/// `f` and at least three plain corner indices ([`plain_index`]), each token ended by
+/// whitespace or the line's end. `None` for anything else (a comment, a continuation, more
+/// numbers, slashes, a malformed token...): the general path reads that line, and decides
+/// every error. Where both read a line, they read the same values.
+#[inline]
+fn quick_line(line: &str, corners: &mut Vec<u32>) -> Option<Quick> {
+    let b = line.as_bytes();
+    if b.len() < 2 || !matches!(b[1], b' ' | b'\t') {
+        return None;
+    }
+    let mut at = 2;
+    match b[0] {
+        b'v' => {
+            let mut xyz = [0.0; 3];
+            for x in &mut xyz {
+                at = skip_space(b, at);
+                let (v, n) = quick_number(line, at)?;
+                *x = v;
+                at += n;
+            }
+            (skip_space(b, at) == b.len()).then_some(Quick::Vertex(xyz))
+        }
+        b'f' => {
+            corners.clear();
+            loop {
+                at = skip_space(b, at);
+                if at == b.len() {
+                    break;
+                }
+                let (i, n) = quick_index(&b[at..])?;
+                corners.push(i);
+                at += n;
+            }
+            (corners.len() >= 3).then_some(Quick::Face)
+        }
+        _ => None,
+    }
+}
+
+/// The first byte at or after `at` that is not whitespace.
+#[inline]
+fn skip_space(b: &[u8], mut at: usize) -> usize {
+    while b.get(at).is_some_and(|&c| super::text::is_space_byte(c)) {
+        at += 1;
+    }
+    at
+}
+
+/// The number token at byte `at` of `line` and its length, read as the general path's
+/// [`parse_f64`](super::number::parse_f64) reads it: the fast scan when that ends the
+/// token, Rust's parser otherwise; `None` for a token that holds a `#` or is no number.
+#[inline]
+fn quick_number(line: &str, at: usize) -> Option<(f64, usize)> {
+    let b = &line.as_bytes()[at..];
+    let ends_token = |n: usize| b.get(n).is_none_or(|&c| super::text::is_space_byte(c));
+    if let Some((v, n)) = super::number::scan(b).filter(|&(_, n)| ends_token(n)) {
+        return Some((v, n));
+    }
+    let n = b.iter().position(|&c| super::text::is_space_byte(c) || c == b'#').unwrap_or(b.len());
+    if !ends_token(n) {
+        return None;
+    }
+    // `n` sits at an ASCII byte or the end: a char boundary. The fast scan of the token
+    // was the one above, so `parse_f64` would only scan it again before this.
+    let token = line.get(at..at + n)?;
+    token.parse::<f64>().ok().map(|v| (v, n))
+}
+
+/// A plain corner index ([`plain_index`]) at the start of `b`, ended by whitespace or the
+/// end, and its length.
+#[inline]
+fn quick_index(b: &[u8]) -> Option<(u32, usize)> {
+    let n = b.iter().position(|c| !c.is_ascii_digit()).unwrap_or(b.len());
+    if b.get(n).is_some_and(|&c| !super::text::is_space_byte(c)) || n == 0 || n > 9 {
+        return None;
+    }
+    let i = b[..n].iter().fold(0u32, |i, &c| i * 10 + (c - b'0') as u32); // < 10^9
+    Some((i.checked_sub(1)?, n))
+}
+
+/// A polygon of plain corners (0-based, read by the quick path).
+fn plain_face(
+    b: &mut RawBuilder,
+    ix: &mut Indexing,
+    corners: &[u32],
+    at: Location,
+) -> Result<(), MeshError> {
+    for &i in corners {
+        note_forward(b, ix, i, at);
+    }
+    b.push_polygon(corners, at)
+}
+
 /// The 0-based index of a corner written as 1 to 9 plain digits (no sign, no slash), not
 /// zero; `None` for any other corner.
 #[inline]
@@ -527,7 +656,7 @@ mod tests {
     use super::*;
 
     fn parse(s: &str) -> Result<RawMesh, MeshError> {
-        parse_obj(s.as_bytes(), 1.0, Limits::default())
+        parse_obj(s, 1.0, Limits::default())
     }
 
     #[test]
@@ -614,25 +743,23 @@ mod tests {
         let mut chunked = 0;
         for seed in 0..60u64 {
             let text = random_obj(seed, 400 + 40 * seed as usize, seed % 3 == 0, seed % 2 == 1);
-            let serial = parse_obj_in(text.as_bytes(), 0.01, limits, 1, usize::MAX);
+            let serial = parse_obj_in(&text, 0.01, limits, 1, usize::MAX);
             for parts in [2, 3, 5] {
-                let got = parse_obj_in(text.as_bytes(), 0.01, limits, parts, 64);
+                let got = parse_obj_in(&text, 0.01, limits, parts, 64);
                 assert_eq!(got, serial, "seed {seed}, {parts} parts");
             }
             let chunks = chunk_bounds(&text, 3, 64);
             assert!(chunks.len() > 1, "seed {seed}");
-            if let Some(raw) =
-                parse_chunks(as_text(text.as_bytes()).unwrap(), &chunks, 0.01, limits)
-            {
+            if let Some(raw) = parse_chunks(&text, &chunks, 0.01, limits) {
                 assert_eq!(Ok(raw), serial, "seed {seed}");
                 chunked += 1;
             }
             // A face limit only the whole file exceeds.
             if let Ok(raw) = &serial {
                 let tight = Limits { max_faces: raw.triangles.len() - 1, ..limits };
-                let serial = parse_obj_in(text.as_bytes(), 0.01, tight, 1, usize::MAX);
+                let serial = parse_obj_in(&text, 0.01, tight, 1, usize::MAX);
                 assert!(matches!(serial, Err(MeshError::TooManyFaces { .. })));
-                assert_eq!(parse_obj_in(text.as_bytes(), 0.01, tight, 4, 64), serial);
+                assert_eq!(parse_obj_in(&text, 0.01, tight, 4, 64), serial);
             }
         }
         // Most files are read in chunks (the rest: an error, or a relative index into an
@@ -654,8 +781,8 @@ mod tests {
         let chunks = chunk_bounds(&text, 4, 1 << 16);
         assert!(chunks.len() > 1, "{chunks:?}");
         assert!(started.elapsed().as_secs() < 5, "cutting took {:?}", started.elapsed());
-        let serial = parse_obj_in(text.as_bytes(), 1.0, limits, 1, usize::MAX);
-        assert_eq!(parse_obj_in(text.as_bytes(), 1.0, limits, 4, 1 << 16), serial);
+        let serial = parse_obj_in(&text, 1.0, limits, 1, usize::MAX);
+        assert_eq!(parse_obj_in(&text, 1.0, limits, 4, 1 << 16), serial);
         assert_eq!(serial.map(|r| r.triangles.len()), Ok(1));
         // A polygon of 200,000 relative corners inside a chunk is read in linear time, and
         // as the serial reading reads it.
@@ -668,8 +795,8 @@ mod tests {
         }
         text += "\n";
         let started = std::time::Instant::now();
-        let serial = parse_obj_in(text.as_bytes(), 1.0, limits, 1, usize::MAX);
-        assert_eq!(parse_obj_in(text.as_bytes(), 1.0, limits, 2, 1 << 16), serial);
+        let serial = parse_obj_in(&text, 1.0, limits, 1, usize::MAX);
+        assert_eq!(parse_obj_in(&text, 1.0, limits, 2, 1 << 16), serial);
         assert!(started.elapsed().as_secs() < 5, "reading took {:?}", started.elapsed());
         assert_eq!(serial.map(|r| r.triangles.len()), Ok(199_998));
     }
@@ -683,6 +810,152 @@ mod tests {
                 "{bad}: {:?}",
                 parse(&src)
             );
+        }
+    }
+
+    /// The whole-file reading with or without the quick path, printed (so that a NaN in
+    /// an error compares equal to itself).
+    fn serial(text: &str, limits: Limits, quick: bool) -> String {
+        format!("{:?}", serial_raw(text, limits, quick))
+    }
+
+    fn serial_raw(text: &str, limits: Limits, quick: bool) -> Result<RawMesh, MeshError> {
+        match read(text, true, 0.01, limits, false, quick) {
+            Ok(r) => finish(r),
+            Err(Stop::Bad(e)) => Err(e),
+            Err(Stop::Serial) => panic!("the whole-file reading deferred"),
+        }
+    }
+
+    /// Lines at the quick path's edges: the ones it takes and the near misses it must leave
+    /// to the general path.
+    const EDGE_LINES: &[&str] = &[
+        "v 1 2 3",
+        "v 1 2 3 4",
+        "v 1 2",
+        "v 1 2 3#c",
+        "v 1 2 3 # c",
+        "v\t1\t2\t3\r",
+        "v  1  2  3  ",
+        "v 1 2 3\x0b",
+        "v\x0c1 2 3",
+        "v 1e 2 3",
+        "v 1e5 2 -3E-2",
+        "v +1 -2 .5",
+        "v 1. 2 3",
+        "v - 1 2",
+        "v 1..2 3 4",
+        "v 1,2 3 4",
+        "v 0.12345678901234567 -0.30000000000000004 2",
+        "v 12345678901234567890 1 2",
+        "v 1e400 1 2",
+        "v inf 1 2",
+        "v nan 1 2",
+        "v 1 2 3 \\",
+        "v 1 2 \\",
+        " v 1 2 3",
+        "vt 1 2",
+        "f 1 2 3",
+        "f 1 2 3 4 5",
+        "f 1 2",
+        "f 0 1 2",
+        "f 1 2 999",
+        "f 1/1 2 3",
+        "f -1 -2 -3",
+        "f 1 2 3#",
+        "f 1 2 3 # c",
+        "f 0001 2 3",
+        "f 1234567890 1 2",
+        "f 999999999 1 2",
+        "f 1 2 3\r",
+        "f +1 2 3",
+        "f\t1\t2\t3",
+        "fo 1 2 3",
+        "f 1 2 x",
+        "f 1 2 3 \\",
+        "",
+        "# only",
+    ];
+
+    /// A random plain decimal or near miss.
+    fn random_number(rng: &mut rand_chacha::ChaCha8Rng) -> String {
+        use rand::Rng;
+        let digits = |rng: &mut rand_chacha::ChaCha8Rng, n: usize| -> String {
+            (0..n).map(|_| char::from(b'0' + rng.random_range(0..10u8))).collect()
+        };
+        let mut t = String::new();
+        if rng.random_bool(0.3) {
+            t.push(if rng.random_bool(0.5) { '-' } else { '+' });
+        }
+        let int = rng.random_range(0..12);
+        t += &digits(rng, int);
+        if rng.random_bool(0.7) {
+            t.push('.');
+            let frac = rng.random_range(0..20);
+            t += &digits(rng, frac);
+        }
+        if rng.random_bool(0.2) {
+            t.push(if rng.random_bool(0.5) { 'e' } else { 'E' });
+            t += &rng.random_range(-340..340).to_string();
+        }
+        t
+    }
+
+    /// The quick path changes nothing: every file reads to the same mesh, or fails with the
+    /// same error at the same line, with it and without it.
+    #[test]
+    fn the_quick_path_reads_what_the_general_path_reads() {
+        use rand::{Rng, SeedableRng};
+        let limits = Limits::default();
+        let tight = Limits { max_faces: 5, max_vertices: 6, ..Limits::default() };
+        for line in EDGE_LINES {
+            let text = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\n{line}\nf 1 2 3\n");
+            assert_eq!(serial(&text, limits, true), serial(&text, limits, false), "{line:?}");
+        }
+        let mut accepted = 0;
+        for seed in 0..400u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut text = "v 0 0 0\nv 1 0 0\nv 0 1 0\n".to_string();
+            let mut vertices = 3;
+            let odd = rng.random_range(0.0..0.1);
+            for _ in 0..rng.random_range(3..40) {
+                match rng.random_range(0..10) {
+                    0..=3 => {
+                        let xyz: Vec<String> = (0..3)
+                            .map(|_| match rng.random_bool(odd) {
+                                true => random_number(&mut rng),
+                                false => format!("{}", rng.random_range(-1.0..1.0)),
+                            })
+                            .collect();
+                        text += &format!("v {}\n", xyz.join(" "));
+                        vertices += 1;
+                    }
+                    4..=8 => {
+                        let fewest = if rng.random_bool(odd) { 2 } else { 3 };
+                        let k = rng.random_range(fewest..6);
+                        let top = vertices + rng.random_bool(odd) as usize;
+                        let cs: Vec<String> =
+                            (0..k).map(|_| rng.random_range(1..=top).to_string()).collect();
+                        text += &format!("f {}\n", cs.join(" "));
+                    }
+                    _ if rng.random_bool(odd) => {
+                        text += EDGE_LINES[rng.random_range(0..EDGE_LINES.len())];
+                        text += if rng.random_bool(0.5) { "\n" } else { "\r\n" };
+                    }
+                    _ => text += "# a comment\n",
+                }
+            }
+            for l in [limits, tight] {
+                let quick = serial(&text, l, true);
+                assert_eq!(quick, serial(&text, l, false), "seed {seed}:\n{text}");
+                accepted += quick.starts_with("Ok") as usize;
+            }
+        }
+        // Both outcomes were met often.
+        assert!((40..760).contains(&accepted), "{accepted} files read");
+        for seed in 0..40 {
+            let text = random_obj(seed, 300, seed % 3 == 0, seed % 2 == 1);
+            assert_eq!(serial(&text, limits, true), serial(&text, limits, false), "seed {seed}");
         }
     }
 }

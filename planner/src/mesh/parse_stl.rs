@@ -7,7 +7,7 @@ use super::Limits;
 use super::error::{Location, MeshError, excerpt};
 use super::parse_obj::parse_number;
 use super::raw::{RawBuilder, RawMesh};
-use super::text::{as_text, tokens};
+use super::text::tokens;
 
 /// Size of the binary STL header plus the facet count.
 pub(crate) const STL_HEADER: usize = 84;
@@ -70,11 +70,10 @@ enum State {
 
 /// Parses an ASCII STL.
 pub(crate) fn parse_stl_ascii(
-    bytes: &[u8],
+    text: &str,
     scale: f64,
     limits: Limits,
 ) -> Result<RawMesh, MeshError> {
-    let text = as_text(bytes)?;
     let mut b = RawBuilder::new(scale, limits);
     let mut state = State::Outside;
     let mut corners: Vec<u32> = Vec::with_capacity(3);
@@ -157,7 +156,7 @@ mod tests {
     fn ascii_grammar_errors_name_the_line() {
         let src = "solid x\nfacet normal 0 0 1\nvertex 0 0 0\n";
         assert_eq!(
-            parse_stl_ascii(src.as_bytes(), 1.0, Limits::default()).unwrap_err(),
+            parse_stl_ascii(src, 1.0, Limits::default()).unwrap_err(),
             MeshError::StlSyntax {
                 at: Location::Line(3),
                 detail: "unexpected `vertex` inside a facet, before `outer loop`".into()
@@ -165,7 +164,7 @@ mod tests {
         );
         let open = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n";
         assert!(matches!(
-            parse_stl_ascii(open.as_bytes(), 1.0, Limits::default()),
+            parse_stl_ascii(open, 1.0, Limits::default()),
             Err(MeshError::StlSyntax { at: Location::Line(5), .. })
         ));
     }

@@ -31,6 +31,21 @@ impl RawBuilder {
         RawBuilder { scale, limits, raw: RawMesh::default() }
     }
 
+    /// [`RawBuilder::new`] with room for `vertices` and `triangles` before any move.
+    pub(crate) fn with_capacity(
+        scale: f64,
+        limits: Limits,
+        vertices: usize,
+        triangles: usize,
+    ) -> RawBuilder {
+        let raw = RawMesh {
+            positions: Vec::with_capacity(vertices.min(limits.max_vertices)),
+            triangles: Vec::with_capacity(triangles.min(limits.max_faces)),
+            warnings: Vec::new(),
+        };
+        RawBuilder { scale, limits, raw }
+    }
+
     /// Vertex records so far.
     pub(crate) fn vertex_count(&self) -> usize {
         self.raw.positions.len()

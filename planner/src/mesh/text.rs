@@ -20,26 +20,38 @@ pub(crate) fn as_text(file: &[u8]) -> Result<&str, MeshError> {
     Ok(text)
 }
 
-/// Position of the first control byte ([`is_control`]). Eight bytes at a time: a word
-/// with no byte below 0x20 and none equal to 0x7f is skipped whole (the usual word-wise
-/// byte tests, exact for "any byte below n" with n <= 0x80); a word with one is looked at
-/// byte by byte (most such words merely hold a line feed).
+/// Position of the first control byte ([`is_control`]). Eight bytes at a time: an ASCII
+/// word gets an exact per-byte control mask ([`control_mask`]), so only a word that holds a
+/// control byte, or a non-ASCII byte, is looked at byte by byte.
 fn first_control(bytes: &[u8]) -> Option<usize> {
-    const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
-    const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
     let mut words = bytes.chunks_exact(8);
     for (k, w) in words.by_ref().enumerate() {
         let x = u64::from_ne_bytes([w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]]);
-        let below_space = x.wrapping_sub(ONES * 0x20) & !x & HIGH;
-        let y = x ^ (ONES * 0x7f);
-        let del = y.wrapping_sub(ONES) & !y & HIGH;
-        let found = (below_space | del != 0).then(|| w.iter().position(|&b| is_control(b)));
+        let suspect = x & HIGH != 0 || control_mask(x) != 0;
+        let found = suspect.then(|| w.iter().position(|&b| is_control(b)));
         if let Some(i) = found.flatten() {
             return Some(8 * k + i);
         }
     }
     let tail = bytes.len() - words.remainder().len();
     words.remainder().iter().position(|&b| is_control(b)).map(|i| tail + i)
+}
+
+const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
+const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
+
+/// The high bit of each byte of `x` that is a control byte, for a word of ASCII bytes (all
+/// below 0x80). With each byte's high bit set first, subtracting `n` from every byte
+/// cannot borrow across bytes, so a byte's high bit stays set exactly when it was `>= n`.
+#[inline]
+fn control_mask(x: u64) -> u64 {
+    let h = x | HIGH;
+    let at_least = |n: u64| h.wrapping_sub(ONES * n) & HIGH;
+    // Below tab, or from 0x0e (after CR) up to 0x1f.
+    let low = (!at_least(0x09) | (at_least(0x0e) & !at_least(0x20))) & HIGH;
+    // Equal to DEL: the byte XOR 0x7f is zero.
+    let del = !((x ^ (ONES * 0x7f)) | HIGH).wrapping_sub(ONES) & HIGH;
+    low | del
 }
 
 /// Control bytes that never appear in a text mesh file.
@@ -129,6 +141,22 @@ mod tests {
             let plain: Vec<&str> = tokens(line.split('#').next().unwrap_or("")).collect();
             assert_eq!(tokens_before_comment(line).collect::<Vec<_>>(), want, "{line:?}");
             assert_eq!(plain, want, "{line:?}");
+        }
+    }
+
+    /// The mask marks exactly the control bytes of an ASCII word, in every byte position.
+    #[test]
+    fn the_control_mask_is_exact_per_byte() {
+        for c in 0..0x80u8 {
+            for at in 0..8 {
+                let mut b = *b"v 1 2 3\n";
+                b[at] = c;
+                let want = b
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |m, (i, &x)| m | if is_control(x) { 0x80 << (8 * i) } else { 0 });
+                assert_eq!(control_mask(u64::from_le_bytes(b)), want, "{c:#x} at {at}");
+            }
         }
     }
 

@@ -89,10 +89,16 @@ pub(crate) struct EvenSamples {
     pub(crate) points: Vec<Point3>,
     /// Outward normal of each sample's face.
     pub(crate) normals: Vec<Vec3>,
-    /// The thinning radius (also the grid's cell size).
+    /// The thinning radius.
     pub(crate) radius: f64,
-    grid: CellGrid,
+    /// The samples by cell, for nearest-sample queries.
+    lookup: Cells,
 }
+
+/// Cells per thinning radius of the lookup grid's cells: a surface point's nearest sample
+/// is mostly within two radii (samples are one to two radii apart), so most queries end
+/// in the 27 cells around the point's own.
+const LOOKUP_CELL: f64 = 2.0;
 
 /// The grid's key of a cell: its three indices mixed into one word. Two cells may share a
 /// key; a lookup then also sees the other cell's samples, which the distance test discards.
@@ -167,112 +173,40 @@ impl CellGrid {
     }
 }
 
-impl EvenSamples {
-    /// The samples of `round` for `seed`: at most `count` (fewer when thinning leaves fewer).
-    pub(crate) fn draw(
-        object: &ObjectModel,
-        table: &SurfaceTable,
-        seed: u64,
-        round: u32,
-        count: usize,
-    ) -> EvenSamples {
-        let area = table.total();
-        let radius =
-            if count > 0 && area > 0.0 { (area / (OVERSAMPLE * count) as f64).sqrt() } else { 0.0 };
-        let mut out = EvenSamples {
-            points: Vec::with_capacity(count),
-            normals: Vec::with_capacity(count),
-            radius,
-            grid: CellGrid::with_capacity(count),
-        };
-        if radius <= 0.0 || !radius.is_finite() {
-            return out;
-        }
-        // The draws, in parallel blocks: draw `k` takes words `6k..6k + 6` of the round's
-        // stream (three f64s of two words each), wherever it is computed.
-        let rng = rng_for(seed, Stage::SurfacePoint, round, ROUND_STREAM);
-        let total = OVERSAMPLE * count;
-        let blocks: Vec<Vec<(u32, Point3)>> = (0..total.div_ceil(DRAW_BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let mut rng = rng.clone();
-                rng.set_word_pos(WORDS_PER_DRAW * (b * DRAW_BLOCK) as u128);
-                let n = DRAW_BLOCK.min(total - b * DRAW_BLOCK);
-                (0..n).map(|_| table.draw(object, &mut rng)).collect()
-            })
-            .collect();
-        // The thinning, in draw order.
-        for (face, p) in blocks.into_iter().flatten() {
-            if out.points.len() >= count {
-                break;
-            }
-            let n = object.normal(face);
-            if n == Vec3::zeros() {
-                continue;
-            }
-            if !out.any_within(&p, radius) {
-                out.insert(p, n);
-            }
-        }
-        out
+/// Samples by cube cell of one size.
+#[derive(Debug, Clone, Default)]
+struct Cells {
+    size: f64,
+    table: CellGrid,
+}
+
+impl Cells {
+    /// Cells of edge `size` for up to `count` samples.
+    fn new(size: f64, count: usize) -> Cells {
+        Cells { size, table: CellGrid::with_capacity(count) }
     }
 
     fn cell(&self, p: &Point3) -> [i64; 3] {
-        [p.x, p.y, p.z].map(|c| (c / self.radius).floor() as i64)
+        [p.x, p.y, p.z].map(|c| (c / self.size).floor() as i64)
     }
 
-    fn insert(&mut self, p: Point3, n: Vec3) {
-        let i = self.points.len() as u32;
-        let c = self.cell(&p);
-        self.points.push(p);
-        self.normals.push(n);
-        self.grid.insert(cell_key(c), i);
+    /// Adds sample `i` (the next index) at `p`.
+    fn insert(&mut self, p: &Point3, i: u32) {
+        self.table.insert(cell_key(self.cell(p)), i);
     }
 
-    /// The nearest sample to `p` within `max` (cells within `ceil(max / radius)`), ties to
-    /// the lower index. `p`'s own cell is searched first; a cell is skipped when its box
-    /// is no nearer than the best found so far, which cannot change the answer (the box
-    /// distance is taken a little short, so rounding never skips a cell that holds it).
-    fn nearest_within(&self, p: &Point3, max: f64) -> Option<(u32, f64)> {
-        let mut best: Option<(u32, f64)> = None;
-        self.visit_cells(p, max, |i, bound| {
-            let d = (self.points[i as usize] - p).norm();
-            let better = match best {
-                None => true,
-                Some((bi, bd)) => d < bd || (d == bd && i < bi),
-            };
-            if d < max && better {
-                best = Some((i, d));
-                *bound = d;
-            }
-            false
-        });
-        best
-    }
-
-    /// Whether some sample lies closer than `max` to `p` (the draw's thinning test: the
-    /// same answer as `nearest_within(p, max).is_some()`, stopping at the first one).
-    fn any_within(&self, p: &Point3, max: f64) -> bool {
-        self.visit_cells(p, max, |i, _| (self.points[i as usize] - p).norm() < max)
-    }
-
-    /// Calls `visit(sample, bound)` for the samples of the cells within `ceil(max / radius)`
+    /// Calls `visit(sample, bound)` for the samples of the cells within `ceil(max / size)`
     /// of `p`'s whose box lies nearer than `bound` (starting at `max`; `visit` may lower
     /// it), own cell first; stops, returning `true`, when `visit` returns `true`.
-    fn visit_cells(
-        &self,
-        p: &Point3,
-        max: f64,
-        mut visit: impl FnMut(u32, &mut f64) -> bool,
-    ) -> bool {
-        let reach = (max / self.radius).ceil().max(1.0) as i64;
+    fn visit(&self, p: &Point3, max: f64, mut visit: impl FnMut(u32, &mut f64) -> bool) -> bool {
+        let reach = (max / self.size).ceil().max(1.0) as i64;
         let c = self.cell(p);
         let mut bound = max;
-        if self.grid.any_in(cell_key(c), |i| visit(i, &mut bound)) {
+        if self.table.any_in(cell_key(c), |i| visit(i, &mut bound)) {
             return true;
         }
-        // Where `p` sits in its cell, per axis, kept inside [0, radius].
-        let r = self.radius;
+        // Where `p` sits in its cell, per axis, kept inside [0, size].
+        let r = self.size;
         let f: [f64; 3] = std::array::from_fn(|k| (p[k] - c[k] as f64 * r).clamp(0.0, r));
         let margin = 1e-6 * r;
         let gap = |k: usize, d: i64| -> f64 {
@@ -295,13 +229,94 @@ impl EvenSamples {
                         continue;
                     }
                     let key = cell_key([c[0] + dx, c[1] + dy, c[2] + dz]);
-                    if self.grid.any_in(key, |i| visit(i, &mut bound)) {
+                    if self.table.any_in(key, |i| visit(i, &mut bound)) {
                         return true;
                     }
                 }
             }
         }
         false
+    }
+}
+
+impl EvenSamples {
+    /// The samples of `round` for `seed`: at most `count` (fewer when thinning leaves fewer).
+    pub(crate) fn draw(
+        object: &ObjectModel,
+        table: &SurfaceTable,
+        seed: u64,
+        round: u32,
+        count: usize,
+    ) -> EvenSamples {
+        let area = table.total();
+        let radius =
+            if count > 0 && area > 0.0 { (area / (OVERSAMPLE * count) as f64).sqrt() } else { 0.0 };
+        let mut out = EvenSamples {
+            points: Vec::with_capacity(count),
+            normals: Vec::with_capacity(count),
+            radius,
+            lookup: Cells::default(),
+        };
+        if radius <= 0.0 || !radius.is_finite() {
+            return out;
+        }
+        // The draws, in parallel blocks: draw `k` takes words `6k..6k + 6` of the round's
+        // stream (three f64s of two words each), wherever it is computed.
+        let rng = rng_for(seed, Stage::SurfacePoint, round, ROUND_STREAM);
+        let total = OVERSAMPLE * count;
+        let blocks: Vec<Vec<(u32, Point3)>> = (0..total.div_ceil(DRAW_BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut rng = rng.clone();
+                rng.set_word_pos(WORDS_PER_DRAW * (b * DRAW_BLOCK) as u128);
+                let n = DRAW_BLOCK.min(total - b * DRAW_BLOCK);
+                (0..n).map(|_| table.draw(object, &mut rng)).collect()
+            })
+            .collect();
+        // The thinning, in draw order, on cells of the radius.
+        let mut thin = Cells::new(radius, count);
+        for (face, p) in blocks.into_iter().flatten() {
+            if out.points.len() >= count {
+                break;
+            }
+            let n = object.normal(face);
+            if n == Vec3::zeros() {
+                continue;
+            }
+            let points = &out.points;
+            if !thin.visit(&p, radius, |i, _| (points[i as usize] - p).norm() < radius) {
+                let i = out.points.len() as u32; // <= count
+                thin.insert(&p, i);
+                out.points.push(p);
+                out.normals.push(n);
+            }
+        }
+        out.lookup = Cells::new(LOOKUP_CELL * radius, out.points.len());
+        for (i, p) in out.points.iter().enumerate() {
+            out.lookup.insert(p, i as u32);
+        }
+        out
+    }
+
+    /// The nearest sample to `p` within `max` (lookup cells within `ceil(max / size)`), ties to
+    /// the lower index. `p`'s own cell is searched first; a cell is skipped when its box
+    /// is no nearer than the best found so far, which cannot change the answer (the box
+    /// distance is taken a little short, so rounding never skips a cell that holds it).
+    fn nearest_within(&self, p: &Point3, max: f64) -> Option<(u32, f64)> {
+        let mut best: Option<(u32, f64)> = None;
+        self.lookup.visit(p, max, |i, bound| {
+            let d = (self.points[i as usize] - p).norm();
+            let better = match best {
+                None => true,
+                Some((bi, bd)) => d < bd || (d == bd && i < bi),
+            };
+            if d < max && better {
+                best = Some((i, d));
+                *bound = d;
+            }
+            false
+        });
+        best
     }
 
     /// The sample nearest to `p` (searching ever wider shells of cells), or `None` when there
@@ -310,7 +325,7 @@ impl EvenSamples {
         if self.points.is_empty() {
             return None;
         }
-        let mut reach = self.radius;
+        let mut reach = self.lookup.size;
         loop {
             if let Some((i, _)) = self.nearest_within(p, reach) {
                 return Some(i);
