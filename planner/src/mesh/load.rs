@@ -281,7 +281,7 @@ fn repair(
     }
     let (welded, tris) = weld(&raw.positions, &raw.triangles);
     on_step(LoadStep::Weld);
-    let (tris, dropped) = drop_degenerate(&welded, &tris);
+    let (mut tris, dropped) = drop_degenerate(&welded, &tris);
     if tris.is_empty() {
         return Err(MeshError::AllFacesDegenerate { faces: input_faces });
     }
@@ -290,11 +290,11 @@ fn repair(
     on_step(LoadStep::Topology);
     let o = orient(&welded, &tris, &stats);
     on_step(LoadStep::Orient);
-    let tris: Vec<[u32; 3]> = tris
-        .iter()
-        .zip(&o.flip)
-        .map(|(&[a, b, c], &f)| if f { [a, c, b] } else { [a, b, c] })
-        .collect();
+    for (t, &flip) in tris.iter_mut().zip(&o.flip) {
+        if flip {
+            t.swap(1, 2);
+        }
+    }
     let (vertices, faces) = renumber_by_first_use(&welded, &tris);
     let mesh = Mesh { vertices, faces };
     on_step(LoadStep::Renumber);

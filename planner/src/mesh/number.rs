@@ -19,14 +19,30 @@ pub(crate) fn parse_f64(t: &str) -> Option<f64> {
 /// The fast path: `None` when the text is not a plain decimal it can do exactly.
 #[inline]
 fn fast(b: &[u8]) -> Option<f64> {
-    scan(b).filter(|&(_, n)| n == b.len()).map(|(v, _)| v)
+    match scan(b) {
+        Scan::Exact(v, n) if n == b.len() => Some(v),
+        _ => None,
+    }
 }
 
-/// The fast path on the longest plain decimal at the start of `b`: its value and length,
-/// or `None` when there is none it can do exactly. A caller that finds the number followed
-/// by anything but the end of its token must parse the token with [`parse_f64`] instead.
+/// What [`scan`] found at the start of a text.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Scan {
+    /// A plain decimal of this many bytes, and its value.
+    Exact(f64, usize),
+    /// A plain decimal of this many bytes that the fast path cannot do exactly (more than
+    /// 2^53, more than 19 significant digits, or a power of ten beyond 10^22): Rust's
+    /// parser decides it.
+    Long(usize),
+    /// No plain decimal: no digit, or an exponent without one.
+    Not,
+}
+
+/// The fast path on the longest plain decimal (sign, digits with one optional `.`,
+/// optional exponent) at the start of `b`. A caller that finds the number followed by
+/// anything but the end of its token must parse the token with [`parse_f64`] instead.
 #[inline]
-pub(crate) fn scan(b: &[u8]) -> Option<(f64, usize)> {
+pub(crate) fn scan(b: &[u8]) -> Scan {
     let (negative, sign) = match b.first() {
         Some(b'-') => (true, 1),
         Some(b'+') => (false, 1),
@@ -40,15 +56,15 @@ pub(crate) fn scan(b: &[u8]) -> Option<(f64, usize)> {
         (i, m, frac_digits) = digit_run(b, i + 1, m);
     }
     if int_digits + frac_digits == 0 {
-        return None;
+        return Scan::Not;
     }
-    let mut exp = if int_digits + frac_digits > 19 {
-        let (long, exp) = long_significand(&b[sign..i])?;
-        m = long;
-        exp
+    // `None`: too many significant digits (the rest of the number is still read).
+    let exact = if int_digits + frac_digits > 19 {
+        long_significand(&b[sign..i])
     } else {
-        -(frac_digits as i32) // at most 19
+        Some((m, -(frac_digits as i32))) // at most 19 digits
     };
+    let (m, mut exp) = exact.unwrap_or((0, 0));
     if let Some(b'e' | b'E') = b.get(i) {
         i += 1;
         let negative_exp = match b.get(i) {
@@ -70,22 +86,22 @@ pub(crate) fn scan(b: &[u8]) -> Option<(f64, usize)> {
             i += 1;
         }
         if !exp_digit {
-            return None;
+            return Scan::Not;
         }
         exp += if negative_exp { -e } else { e };
     }
-    if m > 1 << 53 {
-        return None;
+    if exact.is_none() || m > 1 << 53 {
+        return Scan::Long(i);
     }
     let v = m as f64; // exact: m <= 2^53
-    let r = if m == 0 {
-        0.0
-    } else if exp >= 0 {
-        v * *POW10.get(exp as usize)?
-    } else {
-        v / *POW10.get(exp.unsigned_abs() as usize)?
+    let power = POW10.get(exp.unsigned_abs() as usize);
+    let r = match (m, power) {
+        (0, _) => 0.0,
+        (_, Some(p)) if exp >= 0 => v * p,
+        (_, Some(p)) => v / p,
+        (_, None) => return Scan::Long(i),
     };
-    Some((if negative { -r } else { r }, i))
+    Scan::Exact(if negative { -r } else { r }, i)
 }
 
 /// The digits from `b[i]` on, accumulated onto `m` (wrapping: the caller bounds the

@@ -15,6 +15,8 @@
 //! depends only on the undirected adjacency and face indices, and a patch is turned only when
 //! its volume's sign is not rounding noise.
 
+use rayon::prelude::*;
+
 use super::containment::winding_number;
 use super::topology::EdgeStats;
 use crate::math::Point3;
@@ -98,14 +100,14 @@ pub(crate) fn orient(
                 }
             }
         }
-        let o = Point3::origin();
+        let lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
         let p = Patch {
             seed: seed as u32,
             start,
             end: order.len(),
             closed: true,
-            lo: o,
-            hi: o,
+            lo,
+            hi: -lo,
             volume: 0.0,
             flat: false,
         };
@@ -120,26 +122,34 @@ pub(crate) fn orient(
             conflicted[patch_of[f as usize] as usize] = true;
         }
     }
+    // Each patch's bounds (in face order: the walk's order is not needed for them), then
+    // every face's volume term about its patch's centre (in parallel), then each patch's
+    // sums in walk order, so the sums round exactly as one walk over the faces would.
+    for (f, t) in triangles.iter().enumerate() {
+        let patch = &mut patches[patch_of[f] as usize];
+        for &v in t {
+            patch.lo = patch.lo.inf(&positions[v as usize]);
+            patch.hi = patch.hi.sup(&positions[v as usize]);
+        }
+    }
+    let terms: Vec<f64> = (0..n)
+        .into_par_iter()
+        .map(|f| {
+            let patch = &patches[patch_of[f] as usize];
+            let r = nalgebra::center(&patch.lo, &patch.hi);
+            let [a, b, c] = triangles[f].map(|i| positions[i as usize] - r);
+            a.dot(&b.cross(&c))
+        })
+        .collect();
     for (k, patch) in patches.iter_mut().enumerate() {
         let faces = &order[patch.start..patch.end];
         patch.closed = !conflicted[k] && faces.iter().all(|&f| !stats.touches_defect[f as usize]);
-        let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        let mut hi = -lo;
-        for &f in faces {
-            for &v in &triangles[f as usize] {
-                lo = lo.inf(&positions[v as usize]);
-                hi = hi.sup(&positions[v as usize]);
-            }
-        }
-        let r = nalgebra::center(&lo, &hi);
         let (mut volume, mut scale) = (0.0, 0.0);
         for &f in faces {
-            let [a, b, c] = triangles[f as usize].map(|i| positions[i as usize] - r);
-            let v = a.dot(&b.cross(&c));
+            let v = terms[f as usize];
             volume += if parity[f as usize] { -v } else { v };
             scale += v.abs();
         }
-        (patch.lo, patch.hi) = (lo, hi);
         patch.volume = volume / 6.0;
         patch.flat = volume.abs() <= FLAT_VOLUME * scale;
     }

@@ -295,74 +295,107 @@ fn read(
         relative: chunked.then(Vec::new),
     };
     let mut corners: Vec<u32> = Vec::new();
-    let mut pending = String::new();
-    let mut pending_start = 0usize;
+    let mut open = Continuation::default();
     let body = if last { text } else { text.strip_suffix('\n').unwrap_or(text) };
-    // The extra empty line flushes a continuation left open at the end of the file.
-    let tail = last.then_some("");
-    for (i, physical) in body.split('\n').chain(tail).enumerate() {
-        r.lines = i + 1;
+    let defer = |stop: Stop| if chunked { Stop::Serial } else { stop };
+    // The physical lines, as `body.split('\n')` gives them, by hand: a line the quick path
+    // reads is scanned once, never searched for its end first.
+    let mut at = 0;
+    let mut i = 0;
+    loop {
         // The common lines first (only outside a continuation: a continued line's next
         // physical line is part of it).
-        let quick_read = (quick && pending.is_empty()).then(|| quick_line(physical, &mut corners));
-        if let Some(line) = quick_read.flatten() {
-            let at = Location::Line(i + 1);
-            r.statements += 1;
-            let done = match line {
-                Quick::Vertex(xyz) => r.b.push_vertex(xyz, at),
-                Quick::Face => plain_face(&mut r.b, &mut r.ix, &corners, at),
-            };
-            if let Err(e) = done {
-                return Err(if chunked { Stop::Serial } else { Stop::Bad(e) });
+        let quick_read =
+            (quick && open.text.is_empty()).then(|| quick_line(body, at, &mut corners));
+        let end = match quick_read.flatten() {
+            Some((line, end)) => {
+                let at = Location::Line(i + 1);
+                r.statements += 1;
+                let done = match line {
+                    Quick::Vertex(xyz) => r.b.push_vertex(xyz, at),
+                    Quick::Face => plain_face(&mut r.b, &mut r.ix, &corners, at),
+                };
+                done.map_err(|e| defer(Stop::Bad(e)))?;
+                end
             }
-            continue;
-        }
-        let trimmed = physical.trim_end_matches(super::text::is_space);
-        if let Some(head) = trimmed.strip_suffix('\\') {
-            if pending.is_empty() {
-                pending_start = i + 1;
-            }
-            pending.push_str(head);
-            pending.push(' ');
-            continue;
-        }
-        let joined: String;
-        let (line_no, logical): (usize, &str) = if pending.is_empty() {
-            (i + 1, trimmed)
-        } else {
-            pending.push_str(trimmed);
-            joined = std::mem::take(&mut pending);
-            (pending_start, joined.as_str())
-        };
-        let at = Location::Line(line_no);
-        let mut toks = tokens_before_comment(logical);
-        let Some(keyword) = toks.next() else { continue };
-        r.statements += 1;
-        let done = match keyword {
-            "v" => vertex(&mut r.b, toks, at).map_err(Stop::Bad),
-            "vt" => {
-                r.ix.textures += 1;
-                Ok(())
-            }
-            "vn" => {
-                r.ix.normals += 1;
-                Ok(())
-            }
-            "f" | "fo" => face(&mut r.b, &mut r.ix, &mut corners, r.relative.as_mut(), toks, at),
-            k if IGNORED.contains(&k) => Ok(()),
-            k => {
-                r.unknown_count += 1;
-                if r.unknown.is_none() {
-                    r.unknown = Some((at, excerpt(k)));
-                }
-                Ok(())
+            None => {
+                let end = body[at..].find('\n').map_or(body.len(), |k| at + k);
+                general_line(&mut r, &mut open, &mut corners, &body[at..end], i).map_err(defer)?;
+                end
             }
         };
-        if let Err(stop) = done {
-            return Err(if chunked { Stop::Serial } else { stop });
+        i += 1;
+        if end == body.len() {
+            break;
         }
+        at = end + 1;
+    }
+    r.lines = i;
+    // One more, empty, line flushes a continuation left open at the end of the file.
+    if last {
+        general_line(&mut r, &mut open, &mut corners, "", i).map_err(defer)?;
     }
     Ok(r)
+}
+
+/// A logical line being gathered from physical lines that end in `\\`.
+#[derive(Default)]
+struct Continuation {
+    /// Its text so far (empty: none open).
+    text: String,
+    /// The line number it started on.
+    start: usize,
+}
+
+/// Reads physical line `i` (0-based) by the general path.
+fn general_line(
+    r: &mut Reading,
+    open: &mut Continuation,
+    corners: &mut Vec<u32>,
+    physical: &str,
+    i: usize,
+) -> Result<(), Stop> {
+    let trimmed = physical.trim_end_matches(super::text::is_space);
+    if let Some(head) = trimmed.strip_suffix('\\') {
+        if open.text.is_empty() {
+            open.start = i + 1;
+        }
+        open.text.push_str(head);
+        open.text.push(' ');
+        return Ok(());
+    }
+    let joined: String;
+    let (line_no, logical): (usize, &str) = if open.text.is_empty() {
+        (i + 1, trimmed)
+    } else {
+        open.text.push_str(trimmed);
+        joined = std::mem::take(&mut open.text);
+        (open.start, joined.as_str())
+    };
+    let at = Location::Line(line_no);
+    let mut toks = tokens_before_comment(logical);
+    let Some(keyword) = toks.next() else { return Ok(()) };
+    r.statements += 1;
+    match keyword {
+        "v" => vertex(&mut r.b, toks, at).map_err(Stop::Bad),
+        "vt" => {
+            r.ix.textures += 1;
+            Ok(())
+        }
+        "vn" => {
+            r.ix.normals += 1;
+            Ok(())
+        }
+        "f" | "fo" => face(&mut r.b, &mut r.ix, corners, r.relative.as_mut(), toks, at),
+        k if IGNORED.contains(&k) => Ok(()),
+        k => {
+            r.unknown_count += 1;
+            if r.unknown.is_none() {
+                r.unknown = Some((at, excerpt(k)));
+            }
+            Ok(())
+        }
+    }
 }
 
 /// The whole file's checks and warnings, after its last line.
@@ -515,69 +548,71 @@ enum Quick {
 /// `f` and at least three plain corner indices ([`plain_index`]), each token ended by
 /// whitespace or the line's end. `None` for anything else (a comment, a continuation, more
 /// numbers, slashes, a malformed token...): the general path reads that line, and decides
-/// every error. Where both read a line, they read the same values.
+/// every error. Where both read a line, they read the same values. The line starts at byte
+/// `at` of `text`; with the line comes the position of its end (its line feed, or the
+/// text's end).
 #[inline]
-fn quick_line(line: &str, corners: &mut Vec<u32>) -> Option<Quick> {
-    let b = line.as_bytes();
-    if b.len() < 2 || !matches!(b[1], b' ' | b'\t') {
+fn quick_line(text: &str, at: usize, corners: &mut Vec<u32>) -> Option<(Quick, usize)> {
+    let b = text.as_bytes();
+    if b.len() < at + 2 || !matches!(b[at + 1], b' ' | b'\t') {
         return None;
     }
-    let mut at = 2;
-    match b[0] {
+    let ends_line = |k: usize| b.get(k).is_none_or(|&c| c == b'\n');
+    let mut k = at + 2;
+    match b[at] {
         b'v' => {
             let mut xyz = [0.0; 3];
             for x in &mut xyz {
-                at = skip_space(b, at);
-                let (v, n) = quick_number(line, at)?;
+                k = skip_space(b, k);
+                let (v, n) = quick_number(text, k)?;
                 *x = v;
-                at += n;
+                k += n;
             }
-            (skip_space(b, at) == b.len()).then_some(Quick::Vertex(xyz))
+            k = skip_space(b, k);
+            ends_line(k).then_some((Quick::Vertex(xyz), k))
         }
         b'f' => {
             corners.clear();
             loop {
-                at = skip_space(b, at);
-                if at == b.len() {
+                k = skip_space(b, k);
+                if ends_line(k) {
                     break;
                 }
-                let (i, n) = quick_index(&b[at..])?;
+                let (i, n) = quick_index(&b[k..])?;
                 corners.push(i);
-                at += n;
+                k += n;
             }
-            (corners.len() >= 3).then_some(Quick::Face)
+            (corners.len() >= 3).then_some((Quick::Face, k))
         }
         _ => None,
     }
 }
 
-/// The first byte at or after `at` that is not whitespace.
+/// The first byte at or after `at` that is not whitespace within the line (a line feed
+/// ends the line: it is not skipped).
 #[inline]
 fn skip_space(b: &[u8], mut at: usize) -> usize {
-    while b.get(at).is_some_and(|&c| super::text::is_space_byte(c)) {
+    while b.get(at).is_some_and(|&c| c != b'\n' && super::text::is_space_byte(c)) {
         at += 1;
     }
     at
 }
 
 /// The number token at byte `at` of `line` and its length, read as the general path's
-/// [`parse_f64`](super::number::parse_f64) reads it: the fast scan when that ends the
-/// token, Rust's parser otherwise; `None` for a token that holds a `#` or is no number.
+/// [`parse_f64`](super::number::parse_f64) reads it: the fast scan's value, or for a plain
+/// decimal it cannot do exactly Rust's parser's; `None` for anything else (a token that
+/// holds a `#`, `inf`, no number...), which the general path reads.
 #[inline]
 fn quick_number(line: &str, at: usize) -> Option<(f64, usize)> {
+    use super::number::{Scan, scan};
     let b = &line.as_bytes()[at..];
     let ends_token = |n: usize| b.get(n).is_none_or(|&c| super::text::is_space_byte(c));
-    if let Some((v, n)) = super::number::scan(b).filter(|&(_, n)| ends_token(n)) {
-        return Some((v, n));
+    match scan(b) {
+        Scan::Exact(v, n) if ends_token(n) => Some((v, n)),
+        // `n` sits at an ASCII byte or the end: a char boundary.
+        Scan::Long(n) if ends_token(n) => line.get(at..at + n)?.parse().ok().map(|v| (v, n)),
+        _ => None,
     }
-    let n = b.iter().position(|&c| super::text::is_space_byte(c) || c == b'#').unwrap_or(b.len());
-    if !ends_token(n) {
-        return None;
-    }
-    // `n` sits at an ASCII byte or the end: a char boundary. The fast scan of the token
-    // was the one above, so `parse_f64` would only scan it again before this.
-    let token = line.get(at..at + n)?;
-    token.parse::<f64>().ok().map(|v| (v, n))
 }
 
 /// A plain corner index ([`plain_index`]) at the start of `b`, ended by whitespace or the
@@ -949,6 +984,11 @@ mod tests {
                 let quick = serial(&text, l, true);
                 assert_eq!(quick, serial(&text, l, false), "seed {seed}:\n{text}");
                 accepted += quick.starts_with("Ok") as usize;
+            }
+            // The file's end: no last line feed, blank lines, a continuation left open.
+            let cut = text.trim_end_matches(['\n', '\r']).to_string();
+            for end in [cut.clone(), cut.clone() + "\n\n", cut + " \\"] {
+                assert_eq!(serial(&end, limits, true), serial(&end, limits, false), "{end:?}");
             }
         }
         // Both outcomes were met often.

@@ -62,20 +62,29 @@ impl EdgeStats {
 
 /// Groups the 3F directed edges by their undirected key.
 pub(crate) fn edge_stats(triangles: &[[u32; 3]]) -> EdgeStats {
-    let (start, edges) = sorted_edges(triangles);
+    edge_stats_in(triangles, packs(triangles.len()))
+}
+
+/// [`edge_stats`], with the face's direction in the edge's word or not ([`packs`]).
+fn edge_stats_in(triangles: &[[u32; 3]], packed: bool) -> EdgeStats {
+    let (start, edges) = sorted_edges(triangles, packed);
     let mut stats = EdgeStats {
         touches_defect: vec![false; triangles.len()],
         neighbours: vec![Neighbours::default(); triangles.len()],
         ..Default::default()
     };
+    let face = |e: u64| if packed { (e as u32) >> 1 } else { e as u32 };
     for (lo, bounds) in start.windows(2).enumerate() {
         let lo = lo as u32; // vertex indices are u32
         for group in edges[bounds[0]..bounds[1]].chunk_by(|x, y| x >> 32 == y >> 32) {
             match *group {
-                [x, y] if x != y => {
-                    let (hi, f, g) = ((x >> 32) as u32, x as u32, y as u32);
-                    let forward = |f: u32| runs_forward(triangles[f as usize], lo, hi);
-                    let same = forward(f) == forward(g);
+                [x, y] if face(x) != face(y) => {
+                    let (hi, f, g) = ((x >> 32) as u32, face(x), face(y));
+                    let forward = |e: u64, f: u32| match packed {
+                        true => e & 1 == 1,
+                        false => runs_forward(triangles[f as usize], lo, hi),
+                    };
+                    let same = forward(x, f) == forward(y, g);
                     stats.neighbours[f as usize].insert(g, same);
                     stats.neighbours[g as usize].insert(f, same);
                 }
@@ -86,7 +95,7 @@ pub(crate) fn edge_stats(triangles: &[[u32; 3]]) -> EdgeStats {
                         stats.non_manifold += 1;
                     }
                     for &e in group {
-                        stats.touches_defect[e as u32 as usize] = true;
+                        stats.touches_defect[face(e) as usize] = true;
                     }
                 }
             }
@@ -101,11 +110,18 @@ fn runs_forward(t: [u32; 3], lo: u32, hi: u32) -> bool {
     (0..3).any(|k| t[k] == lo && t[(k + 1) % 3] == hi)
 }
 
+/// Whether an edge's word has room for its face's direction: `hi << 32 | face << 1 |
+/// forward` (forward: the face runs `lo -> hi`) for fewer than 2^31 faces, `hi << 32 | face`
+/// beyond (the direction is then looked up in the face).
+fn packs(faces: usize) -> bool {
+    faces < 1 << 31
+}
+
 /// Every face's three edges, bucketed by their lower vertex `lo` (bucket `lo` is
-/// `edges[start[lo]..start[lo + 1]]`), each as `hi << 32 | face`, ascending within its
+/// `edges[start[lo]..start[lo + 1]]`), each as one word ([`packs`]), ascending within its
 /// bucket: a counting sort by `lo`, then each small bucket sorted on its own, so the order
 /// is exactly that of sorting all `(lo, hi, face)`.
-fn sorted_edges(triangles: &[[u32; 3]]) -> (Vec<usize>, Vec<u64>) {
+fn sorted_edges(triangles: &[[u32; 3]], packed: bool) -> (Vec<usize>, Vec<u64>) {
     let vertices = triangles.iter().flatten().max().map_or(0, |&m| m as usize + 1);
     let mut start = vec![0usize; vertices + 1];
     for t in triangles {
@@ -119,10 +135,12 @@ fn sorted_edges(triangles: &[[u32; 3]]) -> (Vec<usize>, Vec<u64>) {
     let mut fill = start.clone();
     let mut edges = vec![0u64; 3 * triangles.len()];
     for (f, t) in triangles.iter().enumerate() {
+        let f = f as u64; // f < max_faces <= u32
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
             let slot = &mut fill[a.min(b) as usize];
-            edges[*slot] = (a.max(b) as u64) << 32 | f as u64; // f < max_faces <= u32
+            let low = if packed { f << 1 | (a < b) as u64 } else { f };
+            edges[*slot] = (a.max(b) as u64) << 32 | low;
             *slot += 1;
         }
     }
@@ -262,6 +280,8 @@ mod tests {
                 .collect();
             cases.push(tris);
         }
+        // A face that uses one edge twice (both ways) is not its own neighbour.
+        cases.push(vec![[0, 1, 0], [0, 1, 2], [2, 1, 3]]);
         for tris in &cases {
             let s = edge_stats(tris);
             let got: Vec<Vec<(u32, bool)>> =
@@ -269,6 +289,8 @@ mod tests {
             assert_eq!(got, neighbours_by_full_sort(tris), "{tris:?}");
             let p = pairs(&s);
             assert!(p.windows(2).all(|w| (w[0].0, w[0].1) <= (w[1].0, w[1].1)));
+            // The words of meshes too large to pack the direction give the same.
+            assert_eq!(edge_stats_in(tris, false), s);
         }
         let s = edge_stats(&cases[0]);
         assert_eq!(pairs(&s).len(), 3 * cases[0].len() / 2);

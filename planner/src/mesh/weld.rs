@@ -58,21 +58,24 @@ pub(crate) fn drop_degenerate(
     positions: &[Point3],
     triangles: &[[u32; 3]],
 ) -> (Vec<[u32; 3]>, usize) {
-    let distinct: Vec<[u32; 3]> =
-        triangles.iter().copied().filter(|&[a, b, c]| a != b && b != c && a != c).collect();
+    let is_distinct = |&[a, b, c]: &[u32; 3]| a != b && b != c && a != c;
     let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
     let mut hi = -lo;
-    for t in &distinct {
+    let mut any = false;
+    for t in triangles.iter().filter(|t| is_distinct(t)) {
+        any = true;
         for &i in t {
             let p = &positions[i as usize];
             lo = lo.inf(p);
             hi = hi.sup(p);
         }
     }
-    let diag2 = if distinct.is_empty() { 0.0 } else { (hi - lo).norm_squared() };
+    let diag2 = if any { (hi - lo).norm_squared() } else { 0.0 };
     let min_area = RELATIVE_AREA_EPS * diag2;
-    let kept: Vec<[u32; 3]> = distinct
-        .into_iter()
+    let kept: Vec<[u32; 3]> = triangles
+        .iter()
+        .copied()
+        .filter(is_distinct)
         .filter(|&[a, b, c]| {
             let (pa, pb, pc) =
                 (positions[a as usize], positions[b as usize], positions[c as usize]);
@@ -92,7 +95,7 @@ pub(crate) fn renumber_by_first_use(
 ) -> (Vec<Point3>, Vec<[u32; 3]>) {
     const UNSEEN: u32 = u32::MAX;
     let mut remap = vec![UNSEEN; positions.len()];
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(positions.len());
     let tris = triangles
         .iter()
         .map(|t| {
