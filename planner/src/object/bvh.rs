@@ -29,7 +29,7 @@ const LEAF: usize = 2;
 const PARALLEL: usize = 4096;
 
 /// A node: bounds, and either a leaf's range of `order` or an inner node's second child.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Node {
     lo: [f32; 3],
     hi: [f32; 3],
@@ -74,18 +74,14 @@ impl FaceBvh {
         let codes: Vec<u64> = keyed.iter().map(|k| k.0).collect();
         let order: Vec<u32> = keyed.iter().map(|k| k.1).collect();
         let corners: Vec<[PPoint; 3]> = order.par_iter().map(|&f| corners_of(f)).collect();
-        let mut nodes = if order.is_empty() { Vec::new() } else { build(&codes, &corners, 0).0 };
-        let bounds = nodes.first().map(|n| (n.lo, n.hi));
-        // Every box widened by a millionth of its size, so that rounding in the ray's box
-        // test never loses a hit on a triangle inside (`find` only needs boxes that hold
-        // their triangles).
-        for n in &mut nodes {
-            for k in 0..3 {
-                let pad = 1e-6 * (n.hi[k] - n.lo[k]) + 1e-30;
-                n.lo[k] -= pad;
-                n.hi[k] += pad;
-            }
+        let mut nodes = Vec::new();
+        if !order.is_empty() {
+            let tree = build(&codes, &corners, 0);
+            nodes.reserve_exact(tree.size());
+            tree.flatten_into(&mut nodes);
         }
+        let bounds = nodes.first().map(|n| (n.lo, n.hi));
+        pad(&mut nodes);
         FaceBvh { nodes, order, corners, bounds }
     }
 
@@ -284,28 +280,77 @@ fn spread(x: u64) -> u64 {
     x
 }
 
+/// Widens every box by a millionth of its size, so that rounding in the ray's box test
+/// never loses a hit on a triangle inside (`find` only needs boxes that hold their
+/// triangles).
+fn pad(nodes: &mut [Node]) {
+    for n in nodes {
+        for k in 0..3 {
+            let pad = 1e-6 * (n.hi[k] - n.lo[k]) + 1e-30;
+            n.lo[k] -= pad;
+            n.hi[k] += pad;
+        }
+    }
+}
+
+/// A subtree under construction: the parallel upper levels as nodes of their own, the
+/// small ranges below them as finished runs of nodes (so each node is copied once, into
+/// the final array, whatever the depth of the parallel levels).
+enum Part {
+    Inner { lo: [f32; 3], hi: [f32; 3], size: usize, children: Box<(Part, Part)> },
+    Small { nodes: Vec<Node>, lo: [f32; 3], hi: [f32; 3] },
+}
+
+impl Part {
+    fn bounds(&self) -> ([f32; 3], [f32; 3]) {
+        match self {
+            Part::Inner { lo, hi, .. } | Part::Small { lo, hi, .. } => (*lo, *hi),
+        }
+    }
+
+    /// Nodes in the subtree.
+    fn size(&self) -> usize {
+        match self {
+            Part::Inner { size, .. } => *size,
+            Part::Small { nodes, .. } => nodes.len(),
+        }
+    }
+
+    /// Appends the subtree's nodes, depth first. A node's second-child offset and a leaf's
+    /// range do not depend on where the subtree lands, so a small run is copied as it is.
+    fn flatten_into(self, out: &mut Vec<Node>) {
+        match self {
+            Part::Small { nodes, .. } => out.extend(nodes),
+            Part::Inner { lo, hi, children, .. } => {
+                let (left, right) = *children;
+                out.push(Node { lo, hi, index: 1 + left.size() as u32, count: 0 });
+                left.flatten_into(out);
+                right.flatten_into(out);
+            }
+        }
+    }
+}
+
 /// Builds the subtree of the sorted `codes` (their triangles' corners alongside, the
-/// range starting at position `base` of the leaf order): its nodes depth first, and its
-/// bounds. A range splits where its codes' highest differing bit turns on (in half when
-/// all its codes are equal); large ranges build their halves in parallel.
-fn build(codes: &[u64], corners: &[[PPoint; 3]], base: usize) -> (Vec<Node>, [f32; 3], [f32; 3]) {
+/// range starting at position `base` of the leaf order). A range splits where its codes'
+/// highest differing bit turns on (in half when all its codes are equal); large ranges
+/// build their halves in parallel.
+fn build(codes: &[u64], corners: &[[PPoint; 3]], base: usize) -> Part {
     let n = codes.len();
     if n <= PARALLEL {
-        let mut nodes = Vec::with_capacity(n / 2 + 1);
+        let mut nodes = Vec::with_capacity(n);
         let (lo, hi) = build_into(codes, corners, base, &mut nodes);
-        return (nodes, lo, hi);
+        return Part::Small { nodes, lo, hi };
     }
     let mid = split_at(codes);
-    let ((l, llo, lhi), (r, rlo, rhi)) = rayon::join(
+    let (left, right) = rayon::join(
         || build(&codes[..mid], &corners[..mid], base),
         || build(&codes[mid..], &corners[mid..], base + mid),
     );
+    let ((llo, lhi), (rlo, rhi)) = (left.bounds(), right.bounds());
     let (lo, hi) = union(&llo, &lhi, &rlo, &rhi);
-    let mut nodes = Vec::with_capacity(1 + l.len() + r.len());
-    nodes.push(Node { lo, hi, index: 1 + l.len() as u32, count: 0 });
-    nodes.extend(l);
-    nodes.extend(r);
-    (nodes, lo, hi)
+    let size = 1 + left.size() + right.size();
+    Part::Inner { lo, hi, size, children: Box::new((left, right)) }
 }
 
 /// [`build`] of a small range, appending to `nodes`; returns its bounds.
@@ -465,6 +510,24 @@ mod tests {
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let serial = one.install(|| FaceBvh::new(&verts, &mesh.faces));
         assert_eq!(serial.order, bvh.order);
+        assert_eq!(serial.nodes, bvh.nodes);
+        // The parallel levels lay the nodes out exactly as one depth-first pass over the
+        // whole range does (20,480 faces: several levels above PARALLEL).
+        let codes: Vec<u64> = {
+            let c: Vec<[f32; 3]> = bvh.corners.iter().map(box_centre).collect();
+            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            for p in &c {
+                for k in 0..3 {
+                    lower(&mut lo[k], p[k]);
+                    raise(&mut hi[k], p[k]);
+                }
+            }
+            c.iter().map(|p| morton(p, &lo, &hi)).collect()
+        };
+        let mut one_pass = Vec::new();
+        build_into(&codes, &bvh.corners, 0, &mut one_pass);
+        pad(&mut one_pass);
+        assert_eq!(bvh.nodes, one_pass);
         // Faces with a corner in the box [0, 0.03]^3.
         let inside = |p: &PPoint| (0..3).all(|k| (0.0..=0.03).contains(&p[k]));
         let keep = |lo: &[f32; 3], hi: &[f32; 3]| (0..3).all(|k| lo[k] <= 0.03 && hi[k] >= 0.0);
