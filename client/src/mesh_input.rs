@@ -72,10 +72,45 @@ pub(crate) fn read_mesh(path: &Path, limit: usize) -> Result<Vec<u8>, Failure> {
     if size > limit as u64 {
         return Err(too_large(&format!("{} ({size} bytes)", path.display()), limit));
     }
+    if let Some(bytes) = read_halves(&file, size) {
+        return Ok(bytes);
+    }
     read_limited(file, limit, size as usize)
         .with_context(|| format!("cannot read {}", path.display()))
         .map_err(Failure::Usage)?
         .ok_or_else(|| too_large(&path.display().to_string(), limit))
+}
+
+/// Files at least this large are read in two halves at once (each thread takes the page
+/// faults of its own half of the buffer).
+const SPLIT_READ_BYTES: u64 = 1 << 20;
+
+/// A regular file of `size` bytes (already within the limit) read in two halves in
+/// parallel; `None` when it is small, or when it turned out not to be `size` bytes long
+/// (the caller then reads it as a stream, which settles the limit and any error).
+#[cfg(unix)]
+fn read_halves(file: &std::fs::File, size: u64) -> Option<Vec<u8>> {
+    use std::os::unix::fs::FileExt;
+    if size < SPLIT_READ_BYTES {
+        return None;
+    }
+    let len = usize::try_from(size).ok()?;
+    let mut out = vec![0u8; len];
+    let (a, b) = out.split_at_mut(len / 2);
+    let at = a.len() as u64;
+    let (ra, rb) = std::thread::scope(|s| {
+        let second = s.spawn(|| file.read_exact_at(b, at));
+        (file.read_exact_at(a, 0), second.join())
+    });
+    let whole = ra.is_ok() && matches!(rb, Ok(Ok(())));
+    // Nothing past the end: the file did not grow since its size was read.
+    let ended = whole && matches!(file.read_at(&mut [0u8; 1], size), Ok(0));
+    ended.then_some(out)
+}
+
+#[cfg(not(unix))]
+fn read_halves(_: &std::fs::File, _: u64) -> Option<Vec<u8>> {
+    None
 }
 
 /// The format a path declares: `.obj` is OBJ, `.stl` is STL (binary or ASCII, told by the
@@ -109,5 +144,22 @@ mod tests {
         assert_eq!(read_limited(endless, 1000, 0).unwrap(), None);
         assert_eq!(limit_words(64 << 20), "67108864 bytes (64 MiB)");
         assert_eq!(limit_words(1000), "1000 bytes");
+    }
+
+    /// A large file read in halves is the file, byte for byte; one that is not the size it
+    /// was said to be is left to the stream reading.
+    #[test]
+    fn a_file_read_in_halves_is_the_whole_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("big.obj");
+        let bytes: Vec<u8> =
+            (0..3_000_001u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(read_mesh(&path, max_bytes()).unwrap(), bytes);
+        let file = std::fs::File::open(&path).unwrap();
+        assert_eq!(read_halves(&file, bytes.len() as u64).as_deref(), Some(&bytes[..]));
+        assert_eq!(read_halves(&file, bytes.len() as u64 - 1), None, "the file is longer");
+        assert_eq!(read_halves(&file, bytes.len() as u64 + 1), None, "the file is shorter");
+        assert_eq!(read_halves(&file, 1000), None, "small files are streamed");
     }
 }

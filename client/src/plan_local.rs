@@ -13,7 +13,7 @@ use planner::pipeline::local::{Chunking, StageDone, plan, stage_timings};
 
 use crate::cli::{HashArgs, PlanArgs};
 use crate::exit::{CmdResult, Failure};
-use crate::mesh_input::{format_of, max_bytes, read_mesh};
+use crate::mesh_input::{declared_format, max_bytes, read_mesh};
 use crate::out::note;
 
 fn write_output(bytes: &[u8], out: Option<&Path>, format: Format) -> CmdResult {
@@ -55,7 +55,7 @@ pub(crate) fn write_set(
 pub(crate) fn run_hash(args: &HashArgs) -> CmdResult {
     let bytes = read_mesh(&args.mesh, max_bytes())?;
     let opts = LoadOptions {
-        format: format_of(&args.mesh, &bytes)?,
+        declared: declared_format(&args.mesh),
         units: args.units.into(),
         ..Default::default()
     };
@@ -83,7 +83,7 @@ pub(crate) fn run_plan(args: &PlanArgs) -> CmdResult {
     let start = Instant::now();
     let bytes = read_mesh(&args.mesh, max_bytes())?;
     let opts = LoadOptions {
-        format: format_of(&args.mesh, &bytes)?,
+        declared: declared_format(&args.mesh),
         units: params.units,
         ..Default::default()
     };

@@ -160,7 +160,7 @@ pub(crate) async fn upload(
     };
     let limits = Limits { max_bytes: st.max_upload_bytes, ..Limits::default() };
     let units = q.units.unwrap_or_default();
-    let opts = LoadOptions { format, units, limits, hints: HintStyle::Query };
+    let opts = LoadOptions { format, declared: None, units, limits, hints: HintStyle::Query };
     let s = ops::upload_mesh(&st.ctx, bytes, opts, name).await?;
     tracing::info!(mesh = %s.hash, faces = s.faces, "mesh uploaded");
     let location = format!("/api/v1/meshes/{}", s.hash);

@@ -66,11 +66,18 @@ impl Declared {
     /// OBJ; text that is not an ASCII STL declared STL). Binary content declared STL is read
     /// as a binary STL, so a wrong size is reported as such.
     pub fn resolve(self, bytes: &[u8]) -> Result<MeshFormat, MeshError> {
-        let found = detect_format(bytes);
+        self.resolve_checked(bytes).map(|(format, _)| format)
+    }
+
+    /// [`Declared::resolve`], with the text check it made on the way ([`detect`]).
+    fn resolve_checked(self, bytes: &[u8]) -> Result<(MeshFormat, TextCheck<'_>), MeshError> {
+        let (found, text) = detect(bytes);
+        // Detection found OBJ: the bytes are text, or too short for it to have checked.
+        let binary = || text.as_ref().map_or_else(|| is_binary(bytes), Result::is_err);
         match (self, found) {
-            (Declared::Obj, MeshFormat::Obj) => Ok(MeshFormat::Obj),
-            (Declared::Stl, MeshFormat::StlBinary | MeshFormat::StlAscii) => Ok(found),
-            (Declared::Stl, MeshFormat::Obj) if is_binary(bytes) => Ok(MeshFormat::StlBinary),
+            (Declared::Obj, MeshFormat::Obj) => Ok((MeshFormat::Obj, text)),
+            (Declared::Stl, MeshFormat::StlBinary | MeshFormat::StlAscii) => Ok((found, text)),
+            (Declared::Stl, MeshFormat::Obj) if binary() => Ok((MeshFormat::StlBinary, text)),
             (declared, found) => Err(MeshError::FormatMismatch { declared, found }),
         }
     }
@@ -102,8 +109,13 @@ impl HintStyle {
 /// How to read a mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LoadOptions {
-    /// The file format; detected with [`detect_format`] when `None`.
+    /// The file format; when `None`, the declared one checked against the content, or
+    /// detected with [`detect_format`].
     pub format: Option<MeshFormat>,
+    /// The format the file's name declares, checked against the content as
+    /// [`Declared::resolve`] does (in the same pass as the loader's own text check); used
+    /// when `format` is `None`.
+    pub declared: Option<Declared>,
     /// Units of the file's coordinates (the mesh is scaled to metres).
     pub units: Units,
     /// Input limits.
@@ -134,9 +146,12 @@ pub fn detect_format(bytes: &[u8]) -> MeshFormat {
     detect(bytes).0
 }
 
+/// The text check ([`as_text`]) of a file, when it was made.
+type TextCheck<'a> = Option<Result<&'a str, MeshError>>;
+
 /// [`detect_format`], with the text check it made on the way (when it made one), so that
 /// the text readers need not make it again.
-fn detect(bytes: &[u8]) -> (MeshFormat, Option<Result<&str, MeshError>>) {
+fn detect(bytes: &[u8]) -> (MeshFormat, TextCheck<'_>) {
     if binary_stl_facets(bytes).is_some() {
         return (MeshFormat::StlBinary, None);
     }
@@ -198,9 +213,10 @@ pub fn load_observed(
     }
     guarded(|| {
         let scale = opts.units.to_metres();
-        let (format, checked) = match opts.format {
-            Some(format) => (format, None),
-            None => detect(bytes),
+        let (format, checked) = match (opts.format, opts.declared) {
+            (Some(format), _) => (format, None),
+            (None, Some(declared)) => declared.resolve_checked(bytes)?,
+            (None, None) => detect(bytes),
         };
         let text = || checked.unwrap_or_else(|| as_text(bytes));
         let raw = match format {
@@ -279,9 +295,11 @@ fn repair(
     if input_faces == 0 {
         return Err(MeshError::NoFaces { vertices: raw.positions.len() });
     }
-    let (welded, tris) = weld(&raw.positions, &raw.triangles);
+    let records = raw.positions.len();
+    let (welded, tris) = weld(&raw.positions, raw.triangles);
+    drop(raw.positions);
     on_step(LoadStep::Weld);
-    let (mut tris, dropped) = drop_degenerate(&welded, &tris);
+    let (mut tris, dropped) = drop_degenerate(&welded, tris);
     if tris.is_empty() {
         return Err(MeshError::AllFacesDegenerate { faces: input_faces });
     }
@@ -295,7 +313,7 @@ fn repair(
             t.swap(1, 2);
         }
     }
-    let (vertices, faces) = renumber_by_first_use(&welded, &tris);
+    let (vertices, faces) = renumber_by_first_use(&welded, tris);
     let mesh = Mesh { vertices, faces };
     on_step(LoadStep::Renumber);
     let components = vertex_components(mesh.vertices.len(), &mesh.faces);
@@ -362,7 +380,7 @@ fn repair(
         boundary_edges: stats.boundary,
         non_manifold_edges: stats.non_manifold,
         components,
-        welded_vertices: raw.positions.len() - welded.len(),
+        welded_vertices: records - welded.len(),
         dropped_faces: dropped,
         reoriented_faces: o.reoriented,
         flipped_inside_out: o.inside_out_patches > 0,
@@ -423,12 +441,12 @@ mod tests {
         for (name, pieces, dropped) in [("dnaas_gearbox.obj", 9, 16), ("dnaas_mount1.obj", 3, 4)] {
             let Some(bytes) = shared::read_shared_mesh(name) else { return };
             let raw = parse_obj(as_text(&bytes).unwrap(), 1.0, Limits::default()).unwrap();
-            let (welded, tris) = weld(&raw.positions, &raw.triangles);
+            let (welded, tris) = weld(&raw.positions, raw.triangles.clone());
             let stats = edge_stats(&tris);
             let o = orient(&welded, &tris, &stats);
             assert!(stats.non_manifold > 0 && stats.boundary == 0, "{name}: {stats:?}");
             assert_eq!(o.patches, pieces, "{name}");
-            let (kept, n) = drop_degenerate(&welded, &tris);
+            let (kept, n) = drop_degenerate(&welded, tris.clone());
             assert_eq!(n, dropped, "{name}");
             let after = edge_stats(&kept);
             assert_eq!((after.boundary, after.non_manifold), (0, 0), "{name}");
@@ -452,5 +470,33 @@ mod tests {
         // names what is wrong).
         assert_eq!(detect_format(&[b's'; 183]), MeshFormat::Obj);
         assert_eq!(detect_format(&[0u8; 83]), MeshFormat::Obj);
+    }
+
+    /// A declared format handed to the loader gives what resolving it first, then loading
+    /// with the resolved format, gives: the same mesh, or the same refusal.
+    #[test]
+    fn the_loader_resolves_a_declared_format_as_resolve_does() {
+        let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let ascii = "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\n\
+                     vertex 0 1 0\nendloop\nendfacet\nendsolid t\n";
+        let mut binary = vec![0u8; 84 + 50];
+        binary[80..84].copy_from_slice(&1u32.to_le_bytes());
+        for (k, v) in [1.0f32, 0.0, 0.0, 0.0, 1.0, 0.0].iter().enumerate() {
+            let at = 84 + 12 + 12 + 4 * k;
+            binary[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        let mut garbage = tri.as_bytes().repeat(10);
+        garbage[30] = 0;
+        let inputs: [&[u8]; 6] =
+            [tri.as_bytes(), ascii.as_bytes(), &binary, &garbage, b"v 0 0\x00", b"\xff\xfe"];
+        for bytes in inputs {
+            for declared in [Declared::Obj, Declared::Stl] {
+                let via_resolve = declared.resolve(bytes).and_then(|format| {
+                    load(bytes, &LoadOptions { format: Some(format), ..Default::default() })
+                });
+                let opts = LoadOptions { declared: Some(declared), ..Default::default() };
+                assert_eq!(load(bytes, &opts), via_resolve, "{declared:?} {bytes:?}");
+            }
+        }
     }
 }

@@ -19,7 +19,10 @@ pub(crate) const RELATIVE_AREA_EPS: f64 = 1e-12;
 /// By sorting, not hashing: the records are sorted by (bit pattern, record index) in
 /// parallel, each run of equal patterns points at its first record, and one pass in record
 /// order numbers the first records. No input can make it slower than the sort.
-pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>, Vec<[u32; 3]>) {
+pub(crate) fn weld(
+    positions: &[Point3],
+    mut triangles: Vec<[u32; 3]>,
+) -> (Vec<Point3>, Vec<[u32; 3]>) {
     let mut keyed: Vec<([u64; 3], u32)> = positions
         .par_iter()
         .enumerate()
@@ -44,11 +47,8 @@ pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>
             remap[f as usize] // f < i: numbered already
         };
     }
-    let tris = triangles
-        .par_iter()
-        .map(|t| [remap[t[0] as usize], remap[t[1] as usize], remap[t[2] as usize]])
-        .collect();
-    (unique, tris)
+    triangles.par_iter_mut().for_each(|t| *t = t.map(|i| remap[i as usize]));
+    (unique, triangles)
 }
 
 /// Keeps the faces with three distinct vertices and an area of at least
@@ -56,7 +56,7 @@ pub(crate) fn weld(positions: &[Point3], triangles: &[[u32; 3]]) -> (Vec<Point3>
 /// Returns the kept faces and the number dropped.
 pub(crate) fn drop_degenerate(
     positions: &[Point3],
-    triangles: &[[u32; 3]],
+    mut triangles: Vec<[u32; 3]>,
 ) -> (Vec<[u32; 3]>, usize) {
     let is_distinct = |&[a, b, c]: &[u32; 3]| a != b && b != c && a != c;
     let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
@@ -72,44 +72,36 @@ pub(crate) fn drop_degenerate(
     }
     let diag2 = if any { (hi - lo).norm_squared() } else { 0.0 };
     let min_area = RELATIVE_AREA_EPS * diag2;
-    let kept: Vec<[u32; 3]> = triangles
-        .iter()
-        .copied()
-        .filter(is_distinct)
-        .filter(|&[a, b, c]| {
-            let (pa, pb, pc) =
-                (positions[a as usize], positions[b as usize], positions[c as usize]);
-            let area = 0.5 * (pb - pa).cross(&(pc - pa)).norm();
-            area > 0.0 && area >= min_area
-        })
-        .collect();
-    let dropped = triangles.len() - kept.len();
-    (kept, dropped)
+    let before = triangles.len();
+    triangles.retain(|t| {
+        let [pa, pb, pc] = t.map(|i| positions[i as usize]);
+        let area = is_distinct(t).then(|| 0.5 * (pb - pa).cross(&(pc - pa)).norm());
+        area.is_some_and(|area| area > 0.0 && area >= min_area)
+    });
+    let dropped = before - triangles.len();
+    (triangles, dropped)
 }
 
 /// Renumbers vertices in order of first use by `triangles` (face order, then corner order)
 /// and drops the unreferenced ones. Returns the new positions and triangles.
 pub(crate) fn renumber_by_first_use(
     positions: &[Point3],
-    triangles: &[[u32; 3]],
+    mut triangles: Vec<[u32; 3]>,
 ) -> (Vec<Point3>, Vec<[u32; 3]>) {
     const UNSEEN: u32 = u32::MAX;
     let mut remap = vec![UNSEEN; positions.len()];
     let mut out = Vec::with_capacity(positions.len());
-    let tris = triangles
-        .iter()
-        .map(|t| {
-            t.map(|i| {
-                let r = &mut remap[i as usize];
-                if *r == UNSEEN {
-                    *r = out.len() as u32; // < positions.len()
-                    out.push(positions[i as usize]);
-                }
-                *r
-            })
-        })
-        .collect();
-    (out, tris)
+    for t in &mut triangles {
+        for i in t {
+            let r = &mut remap[*i as usize];
+            if *r == UNSEEN {
+                *r = out.len() as u32; // < positions.len()
+                out.push(positions[*i as usize]);
+            }
+            *i = *r;
+        }
+    }
+    (out, triangles)
 }
 
 #[cfg(test)]
@@ -123,7 +115,7 @@ mod tests {
     #[test]
     fn weld_keeps_first_occurrence_order() {
         let pos = [p(1.0, 0.0, 0.0), p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.0, 1.0, 0.0)];
-        let (u, t) = weld(&pos, &[[0, 1, 3], [2, 3, 1]]);
+        let (u, t) = weld(&pos, vec![[0, 1, 3], [2, 3, 1]]);
         assert_eq!(u, vec![pos[0], pos[1], pos[3]]);
         assert_eq!(t, vec![[0, 1, 2], [0, 2, 1]]);
     }
@@ -152,24 +144,24 @@ mod tests {
             })
             .collect();
         let want: Vec<[u32; 3]> = tris.iter().map(|t| t.map(|i| remap[i as usize])).collect();
-        assert_eq!(weld(&pos, &tris), (unique, want));
+        assert_eq!(weld(&pos, tris.clone()), (unique, want));
     }
 
     #[test]
     fn degenerate_faces_are_dropped() {
         let pos = [p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(2.0, 0.0, 0.0), p(0.0, 1.0, 0.0)];
-        let (kept, dropped) = drop_degenerate(&pos, &[[0, 1, 3], [0, 1, 2], [1, 1, 3]]);
+        let (kept, dropped) = drop_degenerate(&pos, vec![[0, 1, 3], [0, 1, 2], [1, 1, 3]]);
         assert_eq!((kept, dropped), (vec![[0, 1, 3]], 2));
         // A sliver of area 1e-14 in a unit box: below 1e-12 * diag^2 = 3e-12.
         let sliver = [p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.5, 2e-14, 0.0), p(1.0, 1.0, 1.0)];
-        let (kept, dropped) = drop_degenerate(&sliver, &[[0, 1, 2], [0, 1, 3]]);
+        let (kept, dropped) = drop_degenerate(&sliver, vec![[0, 1, 2], [0, 1, 3]]);
         assert_eq!((kept, dropped), (vec![[0, 1, 3]], 1));
     }
 
     #[test]
     fn renumbering_follows_first_use_and_drops_unreferenced() {
         let pos = [p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(9.0, 9.0, 9.0), p(0.0, 1.0, 0.0)];
-        let (u, t) = renumber_by_first_use(&pos, &[[3, 1, 0]]);
+        let (u, t) = renumber_by_first_use(&pos, vec![[3, 1, 0]]);
         assert_eq!(u, vec![pos[3], pos[1], pos[0]]);
         assert_eq!(t, vec![[0, 1, 2]]);
     }
