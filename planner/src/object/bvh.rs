@@ -10,10 +10,13 @@
 //! Built from Morton order (a linear BVH): the triangles are sorted by the Morton code of
 //! their box centres (21 bits per axis) and each range of codes splits where its highest
 //! differing bit turns on, down to leaves of at most [`LEAF`] triangles; bounds are
-//! gathered on the way back up. One sort and linear work: on the 72,704-face endstop it
-//! builds in about 7 ms where a binned surface-area-heuristic tree (tried first) took 29,
-//! and the sampler's casts were no slower. Large ranges build their halves in parallel;
-//! the tree is a function of the triangles alone, never of the thread count.
+//! gathered on the way back up. One sort and linear work: a binned surface-area-heuristic
+//! tree (tried first) took 29 ms to build on the 72,704-face endstop and made the sampler's
+//! casts no faster. Large ranges build their halves in parallel, and the parallel levels
+//! are flattened once at the end, so no node is copied twice: the whole object model
+//! (tree, normals, areas) of the endstop now takes about 6 ms on two threads. Leaves of
+//! four triangles build faster than leaves of two, for casts as fast. The tree is a
+//! function of the triangles alone, never of the thread count.
 //! Nodes are stored depth first: an inner node's first child follows it, and it records
 //! where its second child starts.
 
@@ -24,7 +27,7 @@ use rayon::prelude::*;
 use crate::math::PPoint;
 
 /// Most triangles in a leaf.
-const LEAF: usize = 2;
+const LEAF: usize = 4;
 /// Ranges of more triangles than this build their halves in parallel.
 const PARALLEL: usize = 4096;
 

@@ -26,6 +26,9 @@ const ROUND_STREAM: u64 = u64::MAX;
 /// Draws per parallel block.
 const DRAW_BLOCK: usize = 2048;
 
+/// Draws per stretch of the thinning's parallel pre-test.
+const THIN_STRETCH: usize = 512;
+
 /// Stream words one draw takes ([`SurfaceTable::draw`]: three f64s, two words each).
 const WORDS_PER_DRAW: u128 = 6;
 
@@ -195,6 +198,12 @@ impl Cells {
         self.table.insert(cell_key(self.cell(p)), i);
     }
 
+    /// Forgets every sample (the cells keep their size and their room).
+    fn clear(&mut self) {
+        self.table.slots.fill((0, 0));
+        self.table.prev.clear();
+    }
+
     /// Calls `visit(sample, bound)` for the samples of the cells within `ceil(max / size)`
     /// of `p`'s whose box lies nearer than `bound` (starting at `max`; `visit` may lower
     /// it), own cell first; stops, returning `true`, when `visit` returns `true`.
@@ -273,22 +282,40 @@ impl EvenSamples {
                 (0..n).map(|_| table.draw(object, &mut rng)).collect()
             })
             .collect();
-        // The thinning, in draw order, on cells of the radius.
+        // The thinning, in draw order, on cells of the radius: a draw is kept when no
+        // sample kept before it lies within the radius. Each stretch of draws is first
+        // tested in parallel against the samples kept before the stretch (their cells are
+        // only read then); a draw that passes is then tested, in order, against the
+        // samples kept from the stretch so far (cells of their own, small), so every draw
+        // meets exactly the test of one pass in order.
+        let draws: Vec<(u32, Point3)> = blocks.into_iter().flatten().collect();
         let mut thin = Cells::new(radius, count);
-        for (face, p) in blocks.into_iter().flatten() {
-            if out.points.len() >= count {
-                break;
-            }
-            let n = object.normal(face);
-            if n == Vec3::zeros() {
-                continue;
-            }
+        let mut recent = Cells::new(radius, THIN_STRETCH);
+        'stretches: for stretch in draws.chunks(THIN_STRETCH) {
             let points = &out.points;
-            if !thin.visit(&p, radius, |i, _| (points[i as usize] - p).norm() < radius) {
-                let i = out.points.len() as u32; // <= count
-                thin.insert(&p, i);
-                out.points.push(p);
-                out.normals.push(n);
+            let open: Vec<bool> = stretch
+                .par_iter()
+                .map(|(face, p)| {
+                    object.normal(*face) != Vec3::zeros()
+                        && !thin.visit(p, radius, |i, _| (points[i as usize] - p).norm() < radius)
+                })
+                .collect();
+            let before = out.points.len();
+            recent.clear();
+            for (&(face, p), open) in stretch.iter().zip(open) {
+                if out.points.len() >= count {
+                    break 'stretches;
+                }
+                let kept = &out.points[before..];
+                if open && !recent.visit(&p, radius, |i, _| (kept[i as usize] - p).norm() < radius)
+                {
+                    recent.insert(&p, kept.len() as u32); // < THIN_STRETCH
+                    out.points.push(p);
+                    out.normals.push(object.normal(face));
+                }
+            }
+            for (i, p) in out.points.iter().enumerate().skip(before) {
+                thin.insert(p, i as u32); // < count
             }
         }
         out.lookup = Cells::new(LOOKUP_CELL * radius, out.points.len());

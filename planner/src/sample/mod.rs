@@ -51,14 +51,69 @@ pub struct Candidate {
 #[derive(Debug, Clone)]
 pub struct SurfaceTable {
     cumulative: Vec<f64>,
+    /// [`Guide`] into `cumulative`.
+    guide: Guide,
     even: even::EvenCache,
+}
+
+/// Where to start looking in the cumulative areas: the total cut into equal spans, and for
+/// each span edge the face the full search finds there. The search is monotone in the
+/// area coordinate, so a coordinate between two edges has its face between theirs: a
+/// search of that stretch finds exactly what the full search finds.
+#[derive(Debug, Clone, Default)]
+struct Guide {
+    /// `edges[b] = b * total / spans`.
+    edges: Vec<f64>,
+    /// `first[b]`: the full search's answer at `edges[b]`.
+    first: Vec<u32>,
+}
+
+/// Faces per guide span (on average).
+const FACES_PER_SPAN: usize = 4;
+
+impl Guide {
+    fn new(cumulative: &[f64]) -> Guide {
+        let total = cumulative.last().copied().unwrap_or(0.0);
+        let spans = (cumulative.len() / FACES_PER_SPAN).max(1);
+        if !(total > 0.0 && total.is_finite()) {
+            return Guide::default();
+        }
+        let edges: Vec<f64> = (0..=spans).map(|b| b as f64 * (total / spans as f64)).collect();
+        let first = edges
+            .iter()
+            .map(|&e| cumulative.partition_point(|&c| c <= e) as u32) // <= faces, a u32
+            .collect();
+        Guide { edges, first }
+    }
+
+    /// `cumulative.partition_point(|c| c <= u)`, searching only between the guide's edges
+    /// around `u`.
+    #[inline]
+    fn partition_point(&self, cumulative: &[f64], u: f64) -> usize {
+        let spans = self.edges.len().saturating_sub(1);
+        let total = self.edges.last().copied().unwrap_or(0.0);
+        if spans == 0 || u.is_nan() || u < 0.0 || u >= total {
+            return cumulative.partition_point(|&c| c <= u);
+        }
+        // The span holding `u` by arithmetic, then settled by the edges themselves (the
+        // division may round across an edge).
+        let mut b = ((u / total * spans as f64) as usize).min(spans - 1);
+        while b > 0 && self.edges[b] > u {
+            b -= 1;
+        }
+        while b + 1 < spans && self.edges[b + 1] <= u {
+            b += 1;
+        }
+        let (lo, hi) = (self.first[b] as usize, self.first[b + 1] as usize);
+        lo + cumulative[lo..hi].partition_point(|&c| c <= u)
+    }
 }
 
 impl SurfaceTable {
     /// Builds the cumulative area table of `object`.
     pub fn new(object: &ObjectModel) -> SurfaceTable {
         let mut acc = 0.0;
-        let cumulative = object
+        let cumulative: Vec<f64> = object
             .areas()
             .iter()
             .map(|a| {
@@ -66,7 +121,8 @@ impl SurfaceTable {
                 acc
             })
             .collect();
-        SurfaceTable { cumulative, even: even::EvenCache::default() }
+        let guide = Guide::new(&cumulative);
+        SurfaceTable { cumulative, guide, even: even::EvenCache::default() }
     }
 
     /// Total surface area.
@@ -76,7 +132,7 @@ impl SurfaceTable {
 
     /// Face containing the area coordinate `u` in `[0, total)`.
     fn face(&self, u: f64) -> u32 {
-        let i = self.cumulative.partition_point(|&c| c <= u);
+        let i = self.guide.partition_point(&self.cumulative, u);
         i.min(self.cumulative.len().saturating_sub(1)) as u32
     }
 
@@ -327,6 +383,41 @@ mod tests {
     use super::*;
     use crate::params::Profile;
     use crate::shapes::cuboid;
+
+    /// The guided search finds what the full search finds: at random coordinates, at the
+    /// guide's own edges and next to them, at every cumulative value, with runs of equal
+    /// values (zero-area faces) and at the ends.
+    #[test]
+    fn the_guided_face_search_is_the_full_search() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for n in [1usize, 2, 3, 7, 64, 1000] {
+            let mut acc = 0.0;
+            let cumulative: Vec<f64> = (0..n)
+                .map(|_| {
+                    acc += if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.0..1e-3) };
+                    acc
+                })
+                .collect();
+            let guide = Guide::new(&cumulative);
+            let full = |u: f64| cumulative.partition_point(|&c| c <= u);
+            let total = acc;
+            let mut probes: Vec<f64> = (0..2000).map(|_| rng.random::<f64>() * total).collect();
+            for &e in guide.edges.iter().chain(&cumulative) {
+                // The neighbouring doubles (all values here are >= 0).
+                let bits = e.to_bits();
+                probes.extend([
+                    e,
+                    f64::from_bits(bits.saturating_sub(1)),
+                    f64::from_bits(bits + 1),
+                ]);
+            }
+            probes.extend([0.0, -0.0, total, -1.0, 2.0 * total, f64::NAN]);
+            for u in probes {
+                assert_eq!(guide.partition_point(&cumulative, u), full(u), "n {n}, u {u:e}");
+            }
+        }
+    }
 
     fn setup(profile: Profile) -> (ObjectModel, SurfaceTable, PlanParams, Settings) {
         let object = ObjectModel::new(&cuboid(0.02, 0.04, 0.1)).unwrap();
