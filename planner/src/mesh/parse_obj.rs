@@ -118,7 +118,8 @@ struct Reading {
 /// Files at least this large are read in parallel chunks.
 const PARALLEL_BYTES: usize = 1 << 20;
 
-/// Parses an OBJ file (already checked to be text: [`as_text`](super::text::as_text)), scaling coordinates by `scale` (to metres) under `limits`.
+/// Parses an OBJ file (already checked to be text: [`as_text`](super::text::as_text)),
+/// scaling coordinates by `scale` (to metres) under `limits`.
 ///
 /// A large file is cut at line ends into one chunk per thread, read in parallel and joined
 /// in file order; a chunk that meets anything it cannot judge alone (an error, a count
