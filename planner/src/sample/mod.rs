@@ -79,9 +79,17 @@ impl Guide {
             return Guide::default();
         }
         let edges: Vec<f64> = (0..=spans).map(|b| b as f64 * (total / spans as f64)).collect();
+        // The edges ascend and the cumulative areas never fall: one walk over both gives
+        // every edge's answer (how many cumulative values are at most the edge).
+        let mut at = 0;
         let first = edges
             .iter()
-            .map(|&e| cumulative.partition_point(|&c| c <= e) as u32) // <= faces, a u32
+            .map(|&e| {
+                while cumulative.get(at).is_some_and(|&c| c <= e) {
+                    at += 1;
+                }
+                at as u32 // <= faces, a u32
+            })
             .collect();
         Guide { edges, first }
     }
