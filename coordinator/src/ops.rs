@@ -72,7 +72,7 @@ fn internal(e: impl std::fmt::Display) -> Refused {
 }
 
 /// Runs blocking store or planner work off the executor.
-async fn blocking<T: Send + 'static>(
+pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, Refused> + Send + 'static,
 ) -> Result<T, Refused> {
     tokio::task::spawn_blocking(f).await.map_err(|e| internal(format!("blocking task: {e}")))?

@@ -147,7 +147,14 @@ pub(crate) async fn upload(
         )));
     }
     // A declared format must match the body (`format=stl` with an OBJ body is refused).
-    let format = match declared.map(|d| d.resolve(&bytes)).transpose() {
+    // The check reads the whole body (the text check): on the blocking pool.
+    let (bytes, resolved) = ops::blocking(move || {
+        let resolved = declared.map(|d| d.resolve(&bytes)).transpose();
+        Ok((bytes, resolved))
+    })
+    .await
+    .map_err(ApiError::Refused)?;
+    let format = match resolved {
         Ok(f) => f,
         Err(e @ MeshError::FormatMismatch { .. }) => {
             let name = q.format.as_deref().unwrap_or_default();
