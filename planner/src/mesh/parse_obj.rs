@@ -464,7 +464,7 @@ fn face<'a>(
     for t in toks {
         // The common corner, a plain 1-based vertex index, without the general path's
         // splitting; anything else (signs, slashes, zero, overflow) takes that path.
-        if let Some(i) = plain_index(t) {
+        if let Some(i) = plain_index(t.as_bytes()) {
             note_forward(b, ix, i, at);
             corners.push(i);
             continue;
@@ -621,11 +621,10 @@ fn quick_number(line: &str, at: usize) -> Option<(f64, usize)> {
 #[inline]
 fn quick_index(b: &[u8]) -> Option<(u32, usize)> {
     let n = b.iter().position(|c| !c.is_ascii_digit()).unwrap_or(b.len());
-    if b.get(n).is_some_and(|&c| !super::text::is_space_byte(c)) || n == 0 || n > 9 {
+    if b.get(n).is_some_and(|&c| !super::text::is_space_byte(c)) {
         return None;
     }
-    let i = b[..n].iter().fold(0u32, |i, &c| i * 10 + (c - b'0') as u32); // < 10^9
-    Some((i.checked_sub(1)?, n))
+    plain_index(&b[..n]).map(|i| (i, n))
 }
 
 /// A polygon of plain corners (0-based, read by the quick path).
@@ -644,8 +643,7 @@ fn plain_face(
 /// The 0-based index of a corner written as 1 to 9 plain digits (no sign, no slash), not
 /// zero; `None` for any other corner.
 #[inline]
-fn plain_index(t: &str) -> Option<u32> {
-    let b = t.as_bytes();
+fn plain_index(b: &[u8]) -> Option<u32> {
     if b.is_empty() || b.len() > 9 {
         return None;
     }
