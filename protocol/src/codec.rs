@@ -84,8 +84,7 @@ fn encode_as<T: Serialize>(version: u8, msg: &T) -> Vec<u8> {
     let mut out = vec![version];
     // ok: serialising plain data types into a Vec cannot fail (no maps with non-string keys,
     // no custom serialisers that error).
-    let body = bincode::serde::encode_to_vec(msg, config()).expect("plain data encodes");
-    out.extend_from_slice(&body);
+    bincode::serde::encode_into_std_write(msg, &mut out, config()).expect("plain data encodes");
     out
 }
 

@@ -9,7 +9,8 @@
 //! - [`msg`]: requests, replies, task specs and results, job events.
 //! - [`payload`]: the grasps, poses and qualities inside task specs and results, as this
 //!   crate's own types (converted to and from the planner's at the two ends).
-//! - [`codec`]: bincode 2 behind a one-byte format version.
+//! - [`codec`]: bincode 2 behind a one-byte format version; [`bytes`] writes a byte vector
+//!   as one string.
 //! - [`session`]: zenoh session configuration shared by every binary (mode, endpoints,
 //!   TLS; a `--zenoh-config` file's endpoints win over the defaults).
 //! - `cli` (feature `cli`, on by default): the shared clap flags and range-checked parsers.
@@ -19,6 +20,7 @@
 //! without it the crate is the wire types and codec alone (what the fuzz targets use).
 #![warn(missing_docs)]
 
+pub mod bytes;
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod codec;

@@ -16,6 +16,7 @@ pub enum MeshSource {
     /// The file's bytes (OBJ or STL, detected unless `obj` is set).
     Bytes {
         /// File contents.
+        #[serde(with = "crate::bytes")]
         data: Vec<u8>,
         /// The file is OBJ (skips detection).
         obj: bool,
