@@ -1,6 +1,9 @@
 //! Job intake: decode a submission, parse and validate the mesh with the planner (behind
 //! its panic boundary, off the async executor), hash it, answer from the cache when the
-//! (mesh, params) pair is known, else store the mesh and queue the job.
+//! (mesh, params) pair is known, else store the mesh and queue the job. A mesh just loaded
+//! is handed to the in-process workers (the `offer`) before it is written, so that they
+//! index it while the store works; a mesh the store already holds is not written again,
+//! and a file uploaded again is not even parsed again (`uploads`).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -15,15 +18,20 @@ use protocol::{JobId, ParamsHash, decode, decode_record, encode_record};
 
 use crate::engine::{JobKind, JobRecord};
 use crate::store::{MeshMeta, Store};
+use crate::uploads::{UploadKey, Uploads};
 
 fn refused(code: Refusal, message: impl Into<String>) -> Refused {
     Refused { code, message: message.into(), retry_after_ms: None }
 }
 
+/// What intake does with a mesh it has just loaded and hashed, before storing it: offer it
+/// to the in-process workers (or nothing, without them).
+pub(crate) type Offer<'a> = &'a (dyn Fn(MeshHash, LoadedMesh) + Sync);
+
 /// A validated submission, ready for the engine, or an immediate answer.
 pub(crate) enum Intake {
-    /// Queue this job; `loaded` is the mesh just parsed for it, for in-process workers.
-    Queue(Box<JobRecord>, Option<Box<(MeshHash, LoadedMesh)>>),
+    /// Queue this job.
+    Queue(Box<JobRecord>),
     /// Answer now (cache hit or refusal).
     Answer(SubmitReply),
 }
@@ -91,14 +99,25 @@ pub(crate) fn load_with(
     Ok((loaded, hash))
 }
 
-/// Stores a loaded mesh (its blob and its listing facts) and returns its summary.
+/// Stores a loaded mesh (its blob, unless the store holds it already, and its listing
+/// facts) and returns its summary. `offer` gets the mesh once its blob is encoded, before
+/// the write.
 pub(crate) fn store_mesh(
     store: &Store,
-    loaded: &LoadedMesh,
+    loaded: LoadedMesh,
     hash: MeshHash,
+    offer: Offer<'_>,
 ) -> Result<MeshSummary, crate::store::StoreError> {
     let s = summary(&loaded.mesh, hash, &loaded.report);
-    store.put_mesh(&hash, &encode_record(&blob_of(loaded, hash)))?;
+    // A mesh's blob is a function of its hash: a stored one is never rewritten.
+    let blob = match store.has_mesh(&hash)? {
+        true => None,
+        false => Some(encode_record(&blob_of(&loaded, hash))),
+    };
+    offer(hash, loaded);
+    if let Some(blob) = blob {
+        store.put_mesh(&hash, &blob)?;
+    }
     let meta = MeshMeta {
         vertices: s.vertices,
         faces: s.faces,
@@ -111,28 +130,35 @@ pub(crate) fn store_mesh(
 }
 
 /// Decodes a zenoh submission payload and handles it (blocking: see [`intake`]).
-pub(crate) fn intake_bytes(store: &Store, payload: &[u8]) -> Intake {
+pub(crate) fn intake_bytes(
+    store: &Store,
+    payload: &[u8],
+    uploads: &Uploads,
+    offer: Offer<'_>,
+) -> Intake {
     match decode::<Submission>(payload) {
-        Ok(sub) => intake(store, sub),
+        Ok(sub) => intake(store, sub, uploads, offer),
         Err(e) => Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
     }
 }
 
 /// Handles a decoded submission (blocking: parses meshes and reads the store).
-pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
+pub(crate) fn intake(
+    store: &Store,
+    sub: Submission,
+    uploads: &Uploads,
+    offer: Offer<'_>,
+) -> Intake {
     let req = match sub {
         Submission::Noop { tasks } => {
-            return Intake::Queue(
-                Box::new(JobRecord {
-                    id: new_job_id(),
-                    kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
-                    state: JobState::Queued,
-                    error: None,
-                    created_ms: now_ms(),
-                    progress: Vec::new(),
-                }),
-                None,
-            );
+            return Intake::Queue(Box::new(JobRecord {
+                id: new_job_id(),
+                kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
+                state: JobState::Queued,
+                error: None,
+                created_ms: now_ms(),
+                progress: Vec::new(),
+            }));
         }
         Submission::Plan(r) => r,
     };
@@ -148,31 +174,11 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
             return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string())));
         }
     };
-    let mut parsed = None;
     let summary = match &req.mesh {
         MeshSource::Bytes { data, obj } => {
-            let started = std::time::Instant::now();
-            let (loaded, hash) = match load_mesh(data, *obj, &req.params) {
-                Ok(x) => x,
-                Err(r) => return Intake::Answer(SubmitReply::Refused(r)),
-            };
-            let load_ms = started.elapsed().as_secs_f64() * 1e3;
-            if let Some(hit) = cached(store, &hash, &params_hash) {
-                return Intake::Answer(hit);
-            }
-            let stored = store_mesh(store, &loaded, hash);
-            tracing::debug!(
-                bytes = data.len(),
-                load_ms,
-                store_ms = started.elapsed().as_secs_f64() * 1e3 - load_ms,
-                "mesh taken in"
-            );
-            match stored {
-                Ok(s) => {
-                    parsed = Some(Box::new((hash, loaded)));
-                    s
-                }
-                Err(e) => return Intake::Answer(SubmitReply::Refused(e.refused())),
+            match take_in_bytes(store, data, *obj, &req.params, &params_hash, uploads, offer) {
+                Ok(s) => s,
+                Err(answer) => return Intake::Answer(answer),
             }
         }
         MeshSource::Hash(hash) => {
@@ -213,7 +219,51 @@ pub(crate) fn intake(store: &Store, sub: Submission) -> Intake {
         created_ms: now_ms(),
         progress: Vec::new(),
     };
-    Intake::Queue(Box::new(record), parsed)
+    Intake::Queue(Box::new(record))
+}
+
+/// The summary of an uploaded file's mesh: remembered from an earlier upload of the same
+/// bytes (see [`Uploads`]) while the store holds its mesh, else loaded, stored and
+/// remembered. `Err` is the immediate answer: a cache hit or a refusal.
+fn take_in_bytes(
+    store: &Store,
+    data: &[u8],
+    obj: bool,
+    params: &PlanParams,
+    params_hash: &ParamsHash,
+    uploads: &Uploads,
+    offer: Offer<'_>,
+) -> Result<MeshSummary, SubmitReply> {
+    let key = UploadKey::new(data, obj, params.units);
+    if let Some((hash, summary)) = uploads.get(&key) {
+        if let Some(hit) = cached(store, &hash, params_hash) {
+            return Err(hit);
+        }
+        match store.has_mesh(&hash) {
+            Ok(true) => {
+                tracing::debug!(bytes = data.len(), mesh = %hash, "mesh known by its bytes");
+                return Ok(summary);
+            }
+            Ok(false) => uploads.forget(&key),
+            Err(e) => return Err(SubmitReply::Refused(e.refused())),
+        }
+    }
+    let started = std::time::Instant::now();
+    let (loaded, hash) = load_mesh(data, obj, params).map_err(SubmitReply::Refused)?;
+    let load_ms = started.elapsed().as_secs_f64() * 1e3;
+    if let Some(hit) = cached(store, &hash, params_hash) {
+        return Err(hit);
+    }
+    let stored = store_mesh(store, loaded, hash, offer);
+    tracing::debug!(
+        bytes = data.len(),
+        load_ms,
+        store_ms = started.elapsed().as_secs_f64() * 1e3 - load_ms,
+        "mesh taken in"
+    );
+    let summary = stored.map_err(|e| SubmitReply::Refused(e.refused()))?;
+    uploads.put(key, hash, summary.clone());
+    Ok(summary)
 }
 
 /// The cached grasp set for (mesh, params), as a submit reply.
@@ -222,4 +272,83 @@ fn cached(store: &Store, mesh: &MeshHash, params: &ParamsHash) -> Option<SubmitR
     let GraspsReply::Set(set) = decode_record::<GraspsReply>(&bytes).ok()? else { return None };
     let job = store.list_grasp_sets(mesh).ok()?.into_iter().find(|e| &e.params_hash == params)?.job;
     Some(SubmitReply::Cached { job, set })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use planner::mesh::Units;
+
+    use super::*;
+    use crate::store::{SledStore, StoreConfig};
+
+    fn obj() -> Vec<u8> {
+        planner::shapes::cuboid(0.03, 0.045, 0.1).to_obj().into_bytes()
+    }
+
+    fn open(dir: &std::path::Path) -> Store {
+        let store: Store = SledStore::open(&StoreConfig::new(dir)).expect("open").0;
+        store
+    }
+
+    /// Submits `data`; the queued job's mesh summary (panics on any other answer).
+    fn submit(
+        store: &Store,
+        uploads: &Uploads,
+        offers: &AtomicUsize,
+        data: &[u8],
+        params: PlanParams,
+    ) -> MeshSummary {
+        let sub = Submission::Plan(protocol::msg::SubmitRequest {
+            mesh: MeshSource::Bytes { data: data.to_vec(), obj: true },
+            params,
+        });
+        let offer = |_: MeshHash, _: LoadedMesh| {
+            offers.fetch_add(1, Ordering::Relaxed);
+        };
+        match intake(store, sub, uploads, &offer) {
+            Intake::Queue(r) => match r.kind {
+                JobKind::Plan { mesh, .. } => mesh,
+                JobKind::Noop { .. } => panic!("a no-op job"),
+            },
+            Intake::Answer(a) => panic!("answered: {a:?}"),
+        }
+    }
+
+    fn seed(seed: u64, units: Units) -> PlanParams {
+        PlanParams { seed, units, ..PlanParams::default() }
+    }
+
+    #[test]
+    fn a_file_submitted_again_is_not_loaded_again_while_its_mesh_is_stored() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = open(&dir.path().join("a"));
+        let (uploads, offers) = (Uploads::default(), AtomicUsize::new(0));
+        let data = obj();
+        // Every load offers the mesh to the workers: the count is the loads.
+        let first = submit(&store, &uploads, &offers, &data, seed(1, Units::M));
+        assert_eq!(offers.load(Ordering::Relaxed), 1);
+        assert!(store.has_mesh(&first.hash).expect("read"));
+        let again = submit(&store, &uploads, &offers, &data, seed(2, Units::M));
+        assert_eq!(again, first, "the remembered summary is the loaded one");
+        assert_eq!(offers.load(Ordering::Relaxed), 1, "the same bytes were loaded again");
+
+        // Other units or other bytes are other uploads.
+        let mm = submit(&store, &uploads, &offers, &data, seed(2, Units::Mm));
+        assert_eq!(offers.load(Ordering::Relaxed), 2);
+        assert_ne!(mm.hash, first.hash);
+        let mut edited = data.clone();
+        edited.extend_from_slice(b"# a comment\n");
+        let same_mesh = submit(&store, &uploads, &offers, &edited, seed(2, Units::M));
+        assert_eq!(offers.load(Ordering::Relaxed), 3);
+        assert_eq!(same_mesh, first, "a comment does not change the mesh");
+
+        // A store without the mesh (another database): the file is loaded and stored again.
+        let other = open(&dir.path().join("b"));
+        let reloaded = submit(&other, &uploads, &offers, &data, seed(3, Units::M));
+        assert_eq!(offers.load(Ordering::Relaxed), 4);
+        assert_eq!(reloaded, first);
+        assert!(other.has_mesh(&first.hash).expect("read"), "the mesh was stored again");
+    }
 }

@@ -6,6 +6,7 @@
 //! - `actor`: the engine's thread: batches events, writes them to the store, answers leases.
 //! - `commit`: the group-commit thread: one flush for the waiting batches, then their replies.
 //! - `intake`: decode and validate submissions, answer cache hits.
+//! - `uploads`: files recently taken in, by content, so a resubmitted one is not parsed again.
 //! - `ops`: the operations both surfaces share (engine calls, store reads, intake).
 //! - `serve`: the zenoh surface: queryables, liveliness subscriber and event publisher.
 //! - [`http`]: the HTTP surface (axum): the API of DESIGN.md §6 and the embedded viewer.
@@ -21,5 +22,6 @@ mod ops;
 pub mod run;
 mod serve;
 pub mod store;
+mod uploads;
 
 pub use run::{Coordinator, CoordinatorConfig, RunError, run};

@@ -19,6 +19,7 @@ use crate::actor::{EngineHandle, Gone};
 use crate::engine::status_of_record;
 use crate::intake::{self, Intake};
 use crate::store::{MeshMeta, Store, StoreError};
+use crate::uploads::Uploads;
 
 /// Shared state of both surfaces.
 pub(crate) struct Ctx {
@@ -34,13 +35,19 @@ pub(crate) struct Ctx {
     /// The in-process workers' mesh cache (none without in-process workers): every mesh
     /// intake loads is offered to it, so they neither fetch nor re-verify it.
     pub(crate) meshes: Option<worker::SharedMeshes>,
+    /// Files recently taken in, by content (a resubmitted file is not parsed again).
+    pub(crate) uploads: Arc<Uploads>,
 }
 
 impl Ctx {
-    /// Offers a mesh intake loaded to the in-process workers (if any).
-    fn offer(&self, hash: MeshHash, loaded: planner::mesh::LoadedMesh) {
-        if let Some(m) = &self.meshes {
-            m.offer(hash, loaded);
+    /// What intake calls with each mesh it loads: an offer to the in-process workers (if
+    /// any), for the blocking closure that loads it.
+    fn offer(&self) -> impl Fn(MeshHash, planner::mesh::LoadedMesh) + Send + Sync + 'static {
+        let meshes = self.meshes.clone();
+        move |hash, loaded| {
+            if let Some(m) = &meshes {
+                m.offer(hash, loaded);
+            }
         }
     }
 
@@ -80,27 +87,27 @@ pub(crate) async fn blocking<T: Send + 'static>(
 
 /// Validates a submission and queues it (or answers from the cache).
 pub(crate) async fn submit(ctx: &Arc<Ctx>, sub: Submission) -> SubmitReply {
-    let store = ctx.store.clone();
-    let outcome = tokio::task::spawn_blocking(move || intake::intake(&store, sub)).await;
+    let (store, uploads, offer) = (ctx.store.clone(), ctx.uploads.clone(), ctx.offer());
+    let outcome =
+        tokio::task::spawn_blocking(move || intake::intake(&store, sub, &uploads, &offer)).await;
     queue(ctx, outcome).await
 }
 
 /// As [`submit`], from a zenoh payload (decoded on the blocking pool with the rest).
 pub(crate) async fn submit_bytes(ctx: &Arc<Ctx>, payload: Vec<u8>) -> SubmitReply {
-    let store = ctx.store.clone();
-    let outcome = tokio::task::spawn_blocking(move || intake::intake_bytes(&store, &payload)).await;
+    let (store, uploads, offer) = (ctx.store.clone(), ctx.uploads.clone(), ctx.offer());
+    let outcome = tokio::task::spawn_blocking(move || {
+        intake::intake_bytes(&store, &payload, &uploads, &offer)
+    })
+    .await;
     queue(ctx, outcome).await
 }
 
 async fn queue(ctx: &Arc<Ctx>, outcome: Result<Intake, tokio::task::JoinError>) -> SubmitReply {
     match outcome {
         Ok(Intake::Answer(a)) => a,
-        Ok(Intake::Queue(record, loaded)) => {
+        Ok(Intake::Queue(record)) => {
             tracing::info!(job = %record.id, "job accepted");
-            if let Some(l) = loaded {
-                let (hash, mesh) = *l;
-                ctx.offer(hash, mesh);
-            }
             ctx.engine.submit(*record).await.unwrap_or_else(|g| SubmitReply::Refused(gone(g)))
         }
         Err(e) => SubmitReply::Refused(internal(format!("intake failed: {e}"))),
@@ -192,19 +199,17 @@ pub(crate) async fn upload_mesh(
     opts: LoadOptions,
     name: Option<String>,
 ) -> Result<MeshSummary, Refused> {
-    let store = ctx.store.clone();
-    let (summary, hash, loaded) = blocking(move || {
+    let (store, offer) = (ctx.store.clone(), ctx.offer());
+    blocking(move || {
         let (loaded, hash) = intake::load_with(&bytes, &opts)?;
-        let summary = intake::store_mesh(&store, &loaded, hash).map_err(storage)?;
+        let summary = intake::store_mesh(&store, loaded, hash, &offer).map_err(storage)?;
         if let Some(name) = &name {
             store.put_mesh_name(&hash, name).map_err(storage)?;
         }
         store.flush().map_err(storage)?;
-        Ok((summary, hash, loaded))
+        Ok(summary)
     })
-    .await?;
-    ctx.offer(hash, loaded);
-    Ok(summary)
+    .await
 }
 
 /// Every stored mesh with its listing facts and the file name it was last uploaded under.

@@ -200,6 +200,7 @@ impl Coordinator {
             origin,
             events: tokio::sync::broadcast::channel(1024).0,
             meshes: meshes.clone(),
+            uploads: Default::default(),
         });
         let tasks = serve::start(ctx.clone(), events_rx).await?;
 

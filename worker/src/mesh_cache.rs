@@ -1,8 +1,9 @@
 //! Prepared meshes by hash: fetched from the coordinator once (`meshes/<hash>`), verified
 //! against their hash, indexed on the compute pool, kept in a small LRU. In-process workers
 //! share one cache with the coordinator ([`SharedMeshes`]): the coordinator offers each mesh
-//! it has just loaded and hashed, and the first task that needs it indexes it once for all of
-//! them, without a fetch.
+//! it has just loaded and hashed, indexing starts at once on the global rayon pool (while the
+//! coordinator stores the mesh), and the first task that needs it waits for that index
+//! instead of fetching the mesh and building its own.
 
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -13,20 +14,21 @@ use planner::mesh::{LoadedMesh, Mesh, MeshHash};
 use planner::pipeline::PreparedMesh;
 use protocol::msg::MeshBlob;
 use protocol::{KeySpace, rpc};
-use tokio::sync::OnceCell;
+use tokio::sync::{OnceCell, oneshot};
 use zenoh::Session;
 
 use crate::compute::TaskFailure;
 
 type Slot = Arc<OnceCell<Arc<PreparedMesh>>>;
+type Prepared = Result<Arc<PreparedMesh>, TaskFailure>;
 
 /// LRU of prepared meshes.
 pub(crate) struct MeshCache {
     capacity: usize,
     entries: Mutex<VecDeque<(MeshHash, Slot)>>,
-    /// Meshes offered by the coordinator in this process, not yet indexed (at most
-    /// `capacity`, the oldest dropped first).
-    offered: Mutex<VecDeque<(MeshHash, LoadedMesh)>>,
+    /// Meshes offered by the coordinator in this process, being indexed on the global
+    /// pool, not yet taken by a task (at most `capacity`, the oldest dropped first).
+    offered: Mutex<VecDeque<(MeshHash, oneshot::Receiver<Prepared>)>>,
 }
 
 /// A mesh cache shared by the coordinator and its in-process workers (cheap to clone).
@@ -45,8 +47,9 @@ impl SharedMeshes {
         SharedMeshes(Arc::new(MeshCache::new(capacity)))
     }
 
-    /// Offers a mesh loaded and hashed in this process: the workers sharing this cache use
-    /// it instead of fetching `meshes/<hash>`. `hash` must be `loaded.mesh.hash()`.
+    /// Offers a mesh loaded and hashed in this process and starts indexing it on the global
+    /// rayon pool: the workers sharing this cache wait for that index instead of fetching
+    /// `meshes/<hash>`. `hash` must be `loaded.mesh.hash()`. Returns at once.
     pub fn offer(&self, hash: MeshHash, loaded: LoadedMesh) {
         let c = &self.0;
         if c.is_prepared(&hash) {
@@ -56,7 +59,12 @@ impl SharedMeshes {
         if o.iter().any(|(h, _)| *h == hash) {
             return;
         }
-        o.push_back((hash, loaded));
+        let (tx, rx) = oneshot::channel();
+        rayon::spawn(move || {
+            // The receiver is gone when the offer was dropped unused: nothing to do.
+            let _ = tx.send(prepare(loaded, hash));
+        });
+        o.push_back((hash, rx));
         while o.len() > c.capacity {
             o.pop_front();
         }
@@ -77,7 +85,7 @@ impl MeshCache {
         e.iter().any(|(h, s)| h == hash && s.initialized())
     }
 
-    fn take_offered(&self, hash: &MeshHash) -> Option<LoadedMesh> {
+    fn take_offered(&self, hash: &MeshHash) -> Option<oneshot::Receiver<Prepared>> {
         let mut o = self.offered.lock().unwrap_or_else(|p| p.into_inner());
         let i = o.iter().position(|(h, _)| h == hash)?;
         o.remove(i).map(|(_, m)| m)
@@ -111,8 +119,8 @@ impl MeshCache {
         let slot = self.slot(hash);
         let r = slot
             .get_or_try_init(|| async {
-                if let Some(loaded) = self.take_offered(&hash) {
-                    return on_pool(pool, move || prepare(loaded)).await;
+                if let Some(indexing) = self.take_offered(&hash) {
+                    return indexing.await.map_err(|_| stopped())?;
                 }
                 let blob: MeshBlob = rpc::call(session, &keys.mesh(&hash), &(), timeout)
                     .await
@@ -130,16 +138,20 @@ impl MeshCache {
 /// Indexes a mesh on the compute pool (never on a tokio thread).
 async fn on_pool(
     pool: &rayon::ThreadPool,
-    job: impl FnOnce() -> Result<Arc<PreparedMesh>, TaskFailure> + Send + 'static,
-) -> Result<Arc<PreparedMesh>, TaskFailure> {
-    let (tx, rx) = tokio::sync::oneshot::channel();
+    job: impl FnOnce() -> Prepared + Send + 'static,
+) -> Prepared {
+    let (tx, rx) = oneshot::channel();
     pool.spawn(move || {
         let _ = tx.send(job());
     });
-    rx.await.map_err(|_| TaskFailure { retryable: true, message: "compute pool stopped".into() })?
+    rx.await.map_err(|_| stopped())?
 }
 
-fn prepare_blob(blob: MeshBlob, hash: MeshHash) -> Result<Arc<PreparedMesh>, TaskFailure> {
+fn stopped() -> TaskFailure {
+    TaskFailure { retryable: true, message: "compute pool stopped".into() }
+}
+
+fn prepare_blob(blob: MeshBlob, hash: MeshHash) -> Prepared {
     let mesh = Mesh {
         vertices: blob.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(),
         faces: blob.faces,
@@ -150,11 +162,20 @@ fn prepare_blob(blob: MeshBlob, hash: MeshHash) -> Result<Arc<PreparedMesh>, Tas
             message: format!("mesh {hash} arrived corrupted (hash mismatch)"),
         });
     }
-    prepare(LoadedMesh { mesh, report: blob.report })
+    prepare(LoadedMesh { mesh, report: blob.report }, hash)
 }
 
-fn prepare(loaded: LoadedMesh) -> Result<Arc<PreparedMesh>, TaskFailure> {
-    PreparedMesh::new(loaded)
-        .map(Arc::new)
-        .map_err(|e| TaskFailure { retryable: false, message: e.to_string() })
+/// Indexes `loaded` (whose hash is `hash`, already checked); a panic in the planner is a
+/// failure of the tasks that need the mesh, not of the process.
+fn prepare(loaded: LoadedMesh, hash: MeshHash) -> Prepared {
+    let index = std::panic::AssertUnwindSafe(move || PreparedMesh::with_hash(loaded, hash));
+    match std::panic::catch_unwind(index) {
+        Ok(r) => {
+            r.map(Arc::new).map_err(|e| TaskFailure { retryable: false, message: e.to_string() })
+        }
+        Err(_) => Err(TaskFailure {
+            retryable: false,
+            message: "the planner panicked indexing this mesh (a bug: please report it)".into(),
+        }),
+    }
 }

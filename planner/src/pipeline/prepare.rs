@@ -35,9 +35,20 @@ impl PreparedMesh {
     /// Indexes a loaded mesh.
     pub fn new(loaded: LoadedMesh) -> Result<PreparedMesh, PlanError> {
         let (object, hash) = rayon::join(|| ObjectModel::new(&loaded.mesh), || loaded.mesh.hash());
-        let object = object?;
+        Ok(Self::assemble(loaded, hash, object?))
+    }
+
+    /// [`PreparedMesh::new`] for a mesh whose hash this process has just computed
+    /// (`hash` must be `loaded.mesh.hash()`): the same index, without hashing again.
+    pub fn with_hash(loaded: LoadedMesh, hash: MeshHash) -> Result<PreparedMesh, PlanError> {
+        debug_assert_eq!(hash, loaded.mesh.hash());
+        let object = ObjectModel::new(&loaded.mesh)?;
+        Ok(Self::assemble(loaded, hash, object))
+    }
+
+    fn assemble(loaded: LoadedMesh, hash: MeshHash, object: ObjectModel) -> PreparedMesh {
         let surface = SurfaceTable::new(&object);
-        Ok(PreparedMesh { mesh: loaded.mesh, report: loaded.report, hash, object, surface })
+        PreparedMesh { mesh: loaded.mesh, report: loaded.report, hash, object, surface }
     }
 
     /// The facts the final merge needs about this mesh.
