@@ -37,6 +37,8 @@ pub(crate) struct Pipeline {
     chunking: Chunking,
     prep: Option<PrepareOutput>,
     sampling: SamplingState,
+    /// Every sampling round is merged (collision checks wait for `prep` as well).
+    sampled: bool,
     /// Chunks of the current round that arrived before a predecessor (raw, unmerged).
     round_chunks: BTreeMap<u32, Vec<Candidate>>,
     /// The next chunk of the current round to merge (all before it are merged).
@@ -85,6 +87,7 @@ impl Pipeline {
             chunking,
             prep: None,
             sampling: SamplingState::default(),
+            sampled: false,
             round_chunks: BTreeMap::new(),
             round_next: 0,
             round_total: 0,
@@ -98,16 +101,16 @@ impl Pipeline {
         }
     }
 
-    /// The first tasks of the job.
+    /// The first tasks of the job: the prepare task and the first sampling round, which
+    /// does not depend on it (collision checks need both).
     pub(crate) fn start(&mut self) -> Vec<(TaskStage, u32, TaskSpec)> {
         match &self.kind {
             JobKind::Plan { mesh, params, .. } => {
                 self.progress.insert(Stage::Prepare, (0, 1));
-                vec![(
-                    TaskStage::Prepare,
-                    0,
-                    TaskSpec::Prepare { mesh: mesh.hash, params: params.clone() },
-                )]
+                let prepare = TaskSpec::Prepare { mesh: mesh.hash, params: params.clone() };
+                let mut tasks = vec![(TaskStage::Prepare, 0, prepare)];
+                tasks.extend(self.sample_round(0));
+                tasks
             }
             JobKind::Noop { tasks } => {
                 self.progress.insert(Stage::Noop, (0, *tasks));
@@ -180,7 +183,8 @@ impl Pipeline {
             (TaskStage::Prepare, TaskOutput::Prepare(prep)) => {
                 self.bump(stage);
                 self.prep = Some((&prep).into());
-                Ok((Next::Tasks(self.sample_round(0)), Vec::new()))
+                let next = if self.sampled { self.collide_tasks() } else { Next::Wait };
+                Ok((next, Vec::new()))
             }
             (TaskStage::Sample(round), TaskOutput::Sample(wire)) => {
                 let cands: Vec<Candidate> = wire.iter().map(Into::into).collect();
@@ -200,7 +204,9 @@ impl Pipeline {
                 if self.sampling.wants_round(&params, &settings) {
                     return Ok((Next::Tasks(self.sample_round(self.sampling.rounds)), kept));
                 }
-                Ok((self.collide_tasks(), kept))
+                self.sampled = true;
+                let next = if self.prep.is_some() { self.collide_tasks() } else { Next::Wait };
+                Ok((next, kept))
             }
             (TaskStage::Collide, TaskOutput::Collide(wire)) => {
                 let results: Vec<CollideResult> = wire.iter().map(Into::into).collect();

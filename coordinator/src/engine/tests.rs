@@ -170,11 +170,41 @@ fn engine_result_equals_the_local_plan() {
 }
 
 #[test]
-fn stale_attempt_is_rejected_after_the_lease_expires() {
+fn sampling_runs_beside_prepare_and_collision_checks_wait_for_both() {
     let m = mesh();
     let p = params();
     let mut h = Harness::new(1);
-    h.send(|token| Event::Submit { token, record: record("j1", &m, &p) });
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    let (prepare, mut sampling): (Vec<Lease>, Vec<Lease>) =
+        h.claim("w", 64).into_iter().partition(|l| l.task.stage == TaskStage::Prepare);
+    assert_eq!(prepare.len(), 1, "one prepare task");
+    assert!(!sampling.is_empty(), "the first sampling round starts with the prepare task");
+    assert!(sampling.iter().all(|l| l.task.stage == TaskStage::Sample(0)));
+    // Every sampling round ends (chunks in reverse order) before the poses arrive: no
+    // collision check may be handed out without them.
+    while !sampling.is_empty() {
+        for l in sampling.iter().rev() {
+            assert_eq!(h.complete("w", l, compute(&m, l)), ResultAck::Accepted);
+        }
+        sampling = h.claim("w", 64);
+        assert!(
+            sampling.iter().all(|l| matches!(l.task.stage, TaskStage::Sample(_))),
+            "a collision check before the prepare result: {:?}",
+            sampling.iter().map(|l| l.task.stage).collect::<Vec<_>>()
+        );
+    }
+    assert_eq!(h.complete("w", &prepare[0], compute(&m, &prepare[0])), ResultAck::Accepted);
+    drive(&mut h, &m, "w");
+    let set = h.finished_set().expect("no grasp set");
+    assert_eq!(without_timings(set), without_timings(local(&m, &p)));
+}
+
+#[test]
+fn stale_attempt_is_rejected_after_the_lease_expires() {
+    // One task, so the next claim can only get it again.
+    let m = mesh();
+    let mut h = Harness::new(1);
+    h.send(|token| Event::Submit { token, record: noop("j1", 1) });
     let first = h.claim("slow", 1).remove(0);
     h.now += cfg().lease_ms + 1;
     h.engine.tick(h.now);
@@ -232,9 +262,8 @@ fn a_deterministic_failure_fails_the_job_at_once_and_others_go_on() {
 
 #[test]
 fn retries_are_bounded_with_exponential_backoff() {
-    let m = mesh();
     let mut h = Harness::new(1);
-    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    h.send(|token| Event::Submit { token, record: noop("j", 1) });
     let mut gaps = Vec::new();
     for attempt in 1..=cfg().max_attempts {
         let start = h.now;
@@ -277,7 +306,6 @@ fn a_full_queue_refuses_with_a_retry_hint() {
 
 #[test]
 fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() {
-    let m = mesh();
     let mut h = Harness::new(1);
     let w = WorkerId::new("w").unwrap();
     let wait_until = h.now + 500;
@@ -290,7 +318,7 @@ fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() 
     });
     assert!(r.is_empty(), "a claim with no work must park");
     let parked_token = h.token;
-    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    h.send(|token| Event::Submit { token, record: noop("j", 1) });
     assert!(h.commands.iter().any(|c| matches!(c, Command::Reply { token, reply: Reply::Claim(cr) } if *token == parked_token && cr.leases.len() == 1)), "the parked claim was not served");
     let wait_until = h.now + 500;
     let r = h.send(|token| Event::Claim {
@@ -309,9 +337,8 @@ fn parked_claims_get_work_when_it_arrives_or_an_empty_reply_at_their_deadline() 
 
 #[test]
 fn a_lost_worker_loses_its_leases_after_the_grace_period() {
-    let m = mesh();
     let mut h = Harness::new(1);
-    h.send(|token| Event::Submit { token, record: record("j", &m, &params()) });
+    h.send(|token| Event::Submit { token, record: noop("j", 1) });
     let l = h.claim("gone", 1).remove(0);
     h.send(|_| Event::WorkerDown(WorkerId::new("gone").unwrap()));
     h.now += cfg().worker_grace_ms + 1;
