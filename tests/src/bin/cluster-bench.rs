@@ -45,9 +45,14 @@ struct Args {
     /// Slot counts of each no-op worker (one row per worker count and slot count).
     #[arg(long, value_delimiter = ',', default_value = "4,16,64")]
     slots: Vec<u32>,
-    /// Runs of the 72k request in each mode (the first is cold).
-    #[arg(long, default_value_t = 6)]
+    /// Runs of the 72k request in each mode: each of the first `--cold` is on a mesh the
+    /// cluster has not seen (the endstop moved by a micrometre per run), the rest submit the
+    /// first file again with a new seed.
+    #[arg(long, default_value_t = 8)]
     repeat: usize,
+    /// How many of the runs are first requests for a mesh (at least 1, at most `--repeat`).
+    #[arg(long, default_value_t = 4)]
+    cold: usize,
     /// Cached reads timed.
     #[arg(long, default_value_t = 1000)]
     reads: usize,
@@ -203,8 +208,8 @@ async fn submit_noop(s: &zenoh::Session, keys: &KeySpace, tasks: u32) -> Result<
     }
 }
 
-/// Writes the 72,704-face mesh; returns what it is (the endstop, or its generated stand-in).
-fn write_72k(meshes: Option<&Path>, out: &Path) -> Result<&'static str> {
+/// The 72,704-face mesh, and what it is (the endstop, or its generated stand-in).
+fn mesh_72k(meshes: Option<&Path>) -> Result<(planner::mesh::Mesh, &'static str)> {
     let (mut mesh, what) = match meshes {
         Some(dir) => {
             let path = dir.join("dnaas_endstop_holder.obj");
@@ -220,8 +225,17 @@ fn write_72k(meshes: Option<&Path>, out: &Path) -> Result<&'static str> {
     if mesh.faces.len() != 72_704 {
         bail!("subdivided {what} has {} faces, not 72,704", mesh.faces.len());
     }
-    std::fs::write(out, mesh.to_obj())?;
-    Ok(what)
+    Ok((mesh, what))
+}
+
+/// Writes `mesh` moved by `shift` metres along x: the same part to plan, another mesh hash.
+fn write_shifted(mesh: &planner::mesh::Mesh, shift: f64, out: &Path) -> Result<()> {
+    let mut m = mesh.clone();
+    for v in &mut m.vertices {
+        v.x += shift;
+    }
+    std::fs::write(out, m.to_obj())?;
+    Ok(())
 }
 
 fn timed(cmd: &mut Command) -> Result<f64> {
@@ -235,21 +249,33 @@ fn timed(cmd: &mut Command) -> Result<f64> {
 
 async fn plan_runs(args: &Args, out: &Out) -> Result<()> {
     let mut c = Cluster::new();
-    let mesh = c.path("endstop_72704.obj");
-    let what = write_72k(meshes_dir(args)?.as_deref(), &mesh)?;
+    let (base, what) = mesh_72k(meshes_dir(args)?.as_deref())?;
+    let runs = args.repeat.max(1);
+    let cold = args.cold.clamp(1, runs);
+    let meshes: Vec<PathBuf> = (0..cold)
+        .map(|r| {
+            let path = c.path(&format!("endstop_72704_{r}.obj"));
+            write_shifted(&base, r as f64 * 1e-6, &path).map(|_| path)
+        })
+        .collect::<Result<_>>()?;
     c.start_coordinator(&["--workers", "2"]);
     let dnaas = dnaas_tests::bin("dnaas");
     let (mut local, mut cluster) = (Vec::new(), Vec::new());
     let mut last = None;
-    for r in 0..args.repeat.max(1) {
-        let seed = (1000 + r).to_string();
+    for r in 0..runs {
+        // The first `cold` runs each plan a mesh the cluster has not seen; the rest submit
+        // the first file again with a new seed.
+        let (mesh, seed) = match meshes.get(r) {
+            Some(m) => (m, "1000".to_string()),
+            None => (&meshes[0], (1000 + r).to_string()),
+        };
         let lo = c.path(&format!("local-{r}.json"));
         let cl = c.path(&format!("cluster-{r}.json"));
         let common = ["--profile", "dnaas", "--seed", &seed];
         local.push(timed(
             Command::new(&dnaas)
                 .arg("plan")
-                .arg(&mesh)
+                .arg(mesh)
                 .arg("--local")
                 .args(common)
                 .arg("--out")
@@ -258,7 +284,7 @@ async fn plan_runs(args: &Args, out: &Out) -> Result<()> {
         cluster.push(timed(
             Command::new(&dnaas)
                 .arg("submit")
-                .arg(&mesh)
+                .arg(mesh)
                 .args(common)
                 .arg("--wait")
                 .arg("--out")
@@ -267,37 +293,36 @@ async fn plan_runs(args: &Args, out: &Out) -> Result<()> {
                 .arg(c.endpoint()),
         )?);
         if read_set(&lo) != read_set(&cl) {
-            bail!("seed {seed}: the cluster's grasp set differs from plan --local");
+            bail!("run {r}: the cluster's grasp set differs from plan --local");
         }
         last = Some(cl);
     }
-    // The first submission is cold (the coordinator and the workers see the mesh for the
-    // first time: it is parsed by the client, the coordinator and each worker); later ones
-    // reuse the workers' prepared-mesh cache, as repeated requests on one part do.
-    let (l0, k0) = (local[0], cluster[0]);
+    // A first request: the client, the coordinator (load, store) and the in-process workers
+    // (index) each see the mesh for the first time. Later ones on the same file are
+    // recognised by its bytes and reuse the workers' index, as repeated requests on one
+    // part do.
     out.text(format!("## 72,704 faces: {what}, dnaas profile (whole command, seconds)\n"));
     out.text(
-        "| request | plan --local (2 threads) | submit --wait (embedded, 2 workers) | cluster / local |",
+        "| request | runs | plan --local (2 threads) | submit --wait (embedded, 2 workers) | cluster / local |",
     );
-    out.text("|---|---:|---:|---:|");
-    let plan_row = |request: &str, runs: usize, l: f64, k: f64| {
+    out.text("|---|---:|---:|---:|---:|");
+    let plan_row = |request: &str, l: &[f64], k: &[f64]| {
+        let (l, k, runs) = (median(l.to_vec()), median(k.to_vec()), l.len());
         out.row(
-            format!("| {request} | {l:.3} | {k:.3} | {:.2} |", k / l),
+            format!("| {request} | {runs} | {l:.3} | {k:.3} | {:.2} |", k / l),
             serde_json::json!({
                 "bench": "plan", "request": request, "runs": runs, "local_s": l,
                 "cluster_s": k, "ratio": k / l,
             }),
         );
     };
-    plan_row("first (cold mesh)", 1, l0, k0);
-    if local.len() > 1 {
-        let (l, k) = (median(local[1..].to_vec()), median(cluster[1..].to_vec()));
-        plan_row("later seeds (median)", local.len() - 1, l, k);
+    plan_row("first request for a mesh (median)", &local[..cold], &cluster[..cold]);
+    if runs > cold {
+        plan_row("the same file again, new seed (median)", &local[cold..], &cluster[cold..]);
     }
     out.text(format!(
-        "\nThe cluster's grasp set equalled `plan --local`'s for each of the {} seeds (compared \
-         as JSON without `timings_ms`).\n",
-        local.len()
+        "\nThe cluster's grasp set equalled `plan --local`'s in each of the {runs} runs \
+         (compared as JSON without `timings_ms`).\n"
     ));
 
     let set: serde_json::Value =
