@@ -11,11 +11,14 @@
 //! - `mesh_cache`: fetch-once LRU of prepared meshes, shareable in one process
 //!   ([`SharedMeshes`]).
 //! - `outbox`: results waiting for their acknowledgement, delivered in batches.
+//! - `round_draws`: a sampling round's even samples, drawn once for the chunks that start
+//!   together.
 //! - [`run`]: the claim / compute / renew / complete loops.
 
 pub mod compute;
 mod mesh_cache;
 mod outbox;
+mod round_draws;
 pub mod run;
 
 pub use mesh_cache::SharedMeshes;

@@ -18,6 +18,7 @@ use tokio::sync::{OnceCell, oneshot};
 use zenoh::Session;
 
 use crate::compute::TaskFailure;
+use crate::round_draws::RoundDraws;
 
 type Slot = Arc<OnceCell<Arc<PreparedMesh>>>;
 type Prepared = Result<Arc<PreparedMesh>, TaskFailure>;
@@ -29,6 +30,8 @@ pub(crate) struct MeshCache {
     /// Meshes offered by the coordinator in this process, being indexed on the global
     /// pool, not yet taken by a task (at most `capacity`, the oldest dropped first).
     offered: Mutex<VecDeque<(MeshHash, oneshot::Receiver<Prepared>)>>,
+    /// The sampling rounds' shared draws on these meshes.
+    pub(crate) rounds: RoundDraws,
 }
 
 /// A mesh cache shared by the coordinator and its in-process workers (cheap to clone).
@@ -77,6 +80,7 @@ impl MeshCache {
             capacity: capacity.max(1),
             entries: Mutex::new(VecDeque::new()),
             offered: Mutex::new(VecDeque::new()),
+            rounds: RoundDraws::default(),
         }
     }
 

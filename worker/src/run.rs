@@ -451,6 +451,9 @@ async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
         }
         None => None,
     };
+    if let (Some(m), protocol::msg::TaskSpec::Sample { params, round, .. }) = (&mesh, &lease.spec) {
+        shared.meshes.rounds.drawn(&shared.pool, m, params, *round).await;
+    }
     if !shared.cfg.faults.task_delay.is_zero() {
         tokio::time::sleep(shared.cfg.faults.task_delay).await;
     }
