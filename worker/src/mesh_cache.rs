@@ -183,3 +183,49 @@ fn prepare(loaded: LoadedMesh, hash: MeshHash) -> Prepared {
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use planner::mesh::{LoadOptions, from_triangles};
+
+    use super::*;
+
+    /// A real session that reaches nobody: a fetch from it can only fail.
+    async fn alone() -> Session {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("scouting/multicast/enabled", "false").expect("setting");
+        c.insert_json5("listen/endpoints", "[]").expect("setting");
+        zenoh::open(c).await.expect("session")
+    }
+
+    fn loaded() -> LoadedMesh {
+        let m = planner::shapes::cuboid(0.03, 0.045, 0.1);
+        from_triangles(m.vertices, m.faces, &LoadOptions::default()).expect("a box loads")
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn an_offered_mesh_is_indexed_for_the_tasks_without_a_fetch() {
+        let session = alone().await;
+        let keys = KeySpace::default();
+        let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool"));
+        let shared = SharedMeshes::new(2);
+        let mesh = loaded();
+        let hash = mesh.mesh.hash();
+        shared.offer(hash, mesh.clone());
+        let timeout = Duration::from_millis(200);
+        // Two tasks at once, while the index may still be building: one index for both.
+        let (a, b) = tokio::join!(
+            shared.0.get(&session, &keys, &pool, hash, timeout),
+            shared.0.get(&session, &keys, &pool, hash, timeout),
+        );
+        let (a, b) = (a.expect("offered"), b.expect("offered"));
+        assert!(Arc::ptr_eq(&a, &b), "the tasks share one index");
+        assert_eq!(a.hash, hash);
+        assert_eq!(a.mesh, mesh.mesh);
+        assert_eq!(a.summary(), PreparedMesh::new(mesh).expect("index").summary());
+        // A mesh nobody offered is fetched, and from this session the fetch fails.
+        let other = MeshHash([9; 32]);
+        let e = shared.0.get(&session, &keys, &pool, other, timeout).await.expect_err("no fetch");
+        assert!(e.retryable && e.message.contains("cannot fetch"), "{e:?}");
+    }
+}
