@@ -45,7 +45,8 @@ struct Args {
     /// Slots of each in-process worker (1 to 256).
     #[arg(long, value_name = "K", default_value_t = 2, value_parser = slots_parser())]
     worker_slots: u32,
-    /// Compute threads of each in-process worker (0: cores / workers).
+    /// Compute threads of each in-process worker (0: the in-process workers share one pool of
+    /// every core, so a task's parallel parts use the threads the others leave idle).
     #[arg(long, value_name = "N", default_value_t = 0, value_parser = threads_parser())]
     worker_threads: usize,
     /// Lease length in milliseconds (100 to 3,600,000).

@@ -38,7 +38,8 @@ pub struct CoordinatorConfig {
     pub workers: u32,
     /// Slots of each in-process worker.
     pub worker_slots: u32,
-    /// Compute threads of each in-process worker (0: cores / workers).
+    /// Compute threads of each in-process worker (0: the workers share one pool of every
+    /// core).
     pub worker_threads: usize,
 }
 
@@ -207,18 +208,30 @@ impl Coordinator {
         let (stop_tx, stop_rx) = watch::channel(false);
         let mut workers = Vec::new();
         let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
+        // By default the in-process workers share one pool of every core: a task's parallel
+        // parts (an index, a round's draw) then use the threads the other workers leave idle.
+        let pool = match (cfg.workers, cfg.worker_threads) {
+            (0, _) | (_, 1..) => None,
+            _ => Some(Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(cores)
+                    .thread_name(|i| format!("dnaas-embedded-{i}"))
+                    .build()
+                    .map_err(|e| {
+                        RunError::Internal(format!("cannot start the worker pool: {e}"))
+                    })?,
+            )),
+        };
         for i in 0..cfg.workers {
-            let threads = if cfg.worker_threads == 0 {
-                (cores / cfg.workers.max(1) as usize).max(1)
-            } else {
-                cfg.worker_threads
-            };
+            // Used without the shared pool only, that is with explicit threads.
+            let threads = cfg.worker_threads.max(1);
             let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id()))
                 .map_err(|e| RunError::Internal(e.to_string()))?;
             let wcfg = worker::WorkerConfig {
                 id,
                 slots: cfg.worker_slots.max(1),
                 threads,
+                pool: pool.clone(),
                 keys: cfg.keys.clone(),
                 mesh_cache: IN_PROCESS_MESHES,
                 shared_meshes: meshes.clone(),

@@ -114,6 +114,7 @@ async fn run(args: Args) -> anyhow::Result<()> {
         id,
         slots: args.slots,
         threads: args.threads,
+        pool: None,
         keys: args.zenoh.keys(),
         mesh_cache: args.mesh_cache,
         shared_meshes: None,

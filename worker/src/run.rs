@@ -48,8 +48,11 @@ pub struct WorkerConfig {
     pub id: WorkerId,
     /// Leases held at once.
     pub slots: u32,
-    /// Compute threads (0: all cores).
+    /// Compute threads (0: all cores); unused with `pool`.
     pub threads: usize,
+    /// A compute pool shared with other workers in this process, instead of a pool of its
+    /// own: a task's parallel parts then use every thread the others leave idle.
+    pub pool: Option<Arc<rayon::ThreadPool>>,
     /// Key space.
     pub keys: KeySpace,
     /// Prepared meshes kept (when `shared_meshes` is `None`).
@@ -228,14 +231,19 @@ pub async fn run(
     cfg: WorkerConfig,
     shutdown: impl Future<Output = ()>,
 ) -> Result<(), WorkerError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(cfg.threads)
-        .thread_name({
-            let id = cfg.id.to_string();
-            move |i| format!("dnaas-{id}-{i}")
-        })
-        .build()
-        .map_err(|e| WorkerError::Pool(e.to_string()))?;
+    let pool = match &cfg.pool {
+        Some(p) => p.clone(),
+        None => Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(cfg.threads)
+                .thread_name({
+                    let id = cfg.id.to_string();
+                    move |i| format!("dnaas-{id}-{i}")
+                })
+                .build()
+                .map_err(|e| WorkerError::Pool(e.to_string()))?,
+        ),
+    };
     let _token = session
         .liveliness()
         .declare_token(cfg.keys.worker(&cfg.id))
@@ -247,7 +255,7 @@ pub async fn run(
             Some(s) => s.0.clone(),
             None => Arc::new(MeshCache::new(cfg.mesh_cache)),
         },
-        pool: Arc::new(pool),
+        pool,
         held: Mutex::new(BTreeMap::new()),
         renew_every: Mutex::new(Duration::from_secs(3)),
         outbox: Outbox::new(OUTBOX_PER_SLOT * cfg.slots.max(1) as usize),
