@@ -158,6 +158,7 @@ fn commit(
     // none of the group is durable.
     let mut dirty = false;
     let mut error = None;
+    let started = std::time::Instant::now();
     for b in &mut group {
         dirty |= !b.writes.is_empty();
         if let Err(e) = b.writes.drain(..).try_for_each(|w| write(store, w)) {
@@ -165,9 +166,16 @@ fn commit(
             break;
         }
     }
+    let written = started.elapsed();
     if error.is_none() && dirty {
         error = store.flush().err();
     }
+    tracing::debug!(
+        batches = group.len(),
+        write_ms = written.as_secs_f64() * 1e3,
+        flush_ms = (started.elapsed() - written).as_secs_f64() * 1e3,
+        "group committed"
+    );
     match error {
         None => deliver(events, group),
         Some(error) => {
