@@ -19,6 +19,26 @@ pub struct TaskFailure {
     pub message: String,
 }
 
+impl TaskFailure {
+    /// The compute pool stopped before the work ran (retryable elsewhere).
+    pub(crate) fn pool_stopped() -> TaskFailure {
+        TaskFailure { retryable: true, message: "compute pool stopped".into() }
+    }
+}
+
+/// Runs `job` on `pool`, never on a tokio thread, and waits for it without blocking the
+/// executor; `None` when the pool stopped before the job ran.
+pub(crate) async fn on_pool<T: Send + 'static>(
+    pool: &rayon::ThreadPool,
+    job: impl FnOnce() -> T + Send + 'static,
+) -> Option<T> {
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    pool.spawn(move || {
+        let _ = tx.send(job());
+    });
+    rx.await.ok()
+}
+
 /// The mesh a spec works on, if any.
 pub fn spec_mesh(spec: &TaskSpec) -> Option<planner::mesh::MeshHash> {
     match spec {

@@ -17,7 +17,7 @@ use protocol::{KeySpace, rpc};
 use tokio::sync::{OnceCell, oneshot};
 use zenoh::Session;
 
-use crate::compute::TaskFailure;
+use crate::compute::{TaskFailure, on_pool};
 use crate::round_draws::RoundDraws;
 
 type Slot = Arc<OnceCell<Arc<PreparedMesh>>>;
@@ -124,7 +124,7 @@ impl MeshCache {
         let r = slot
             .get_or_try_init(|| async {
                 if let Some(indexing) = self.take_offered(&hash) {
-                    return indexing.await.map_err(|_| stopped())?;
+                    return indexing.await.map_err(|_| TaskFailure::pool_stopped())?;
                 }
                 let blob: MeshBlob = rpc::call(session, &keys.mesh(&hash), &(), timeout)
                     .await
@@ -132,27 +132,14 @@ impl MeshCache {
                         retryable: true,
                         message: format!("cannot fetch mesh {hash}: {e}"),
                     })?;
-                on_pool(pool, move || prepare_blob(blob, hash)).await
+                // Indexed on the compute pool, never on a tokio thread.
+                on_pool(pool, move || prepare_blob(blob, hash))
+                    .await
+                    .unwrap_or_else(|| Err(TaskFailure::pool_stopped()))
             })
             .await;
         r.cloned()
     }
-}
-
-/// Indexes a mesh on the compute pool (never on a tokio thread).
-async fn on_pool(
-    pool: &rayon::ThreadPool,
-    job: impl FnOnce() -> Prepared + Send + 'static,
-) -> Prepared {
-    let (tx, rx) = oneshot::channel();
-    pool.spawn(move || {
-        let _ = tx.send(job());
-    });
-    rx.await.map_err(|_| stopped())?
-}
-
-fn stopped() -> TaskFailure {
-    TaskFailure { retryable: true, message: "compute pool stopped".into() }
 }
 
 fn prepare_blob(blob: MeshBlob, hash: MeshHash) -> Prepared {

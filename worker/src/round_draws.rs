@@ -10,9 +10,11 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex, PoisonError};
 
 use planner::mesh::MeshHash;
-use planner::params::PlanParams;
+use planner::params::{ContactSearch, PlanParams};
 use planner::pipeline::PreparedMesh;
 use tokio::sync::OnceCell;
+
+use crate::compute::on_pool;
 
 /// Rounds remembered (a round's chunks arrive together; older rounds are long drawn).
 const ROUNDS: usize = 64;
@@ -50,6 +52,10 @@ impl RoundDraws {
         round: u32,
     ) {
         let settings = params.settings();
+        // Only the snapping sampler draws such samples: no gate, no pool job for the others.
+        if settings.contact_search != ContactSearch::SnapToSamples {
+            return;
+        }
         let key = (mesh.hash, params.seed, round, settings.surface_points);
         let (mesh, params) = (mesh.clone(), params.clone());
         self.once(key, pool, move || {
@@ -67,14 +73,12 @@ impl RoundDraws {
     ) {
         self.gate(key)
             .get_or_init(|| async {
-                let (tx, rx) = tokio::sync::oneshot::channel();
-                pool.spawn(move || {
-                    // A panic here is the chunk's to report: its compute meets the same draw.
+                // A panic here is the chunk's to report: its compute meets the same draw. A
+                // stopped pool too: the chunk's own compute reports it.
+                let _ = on_pool(pool, move || {
                     let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(draw));
-                    let _ = tx.send(());
-                });
-                // A stopped pool: the chunk's own compute reports it.
-                let _ = rx.await;
+                })
+                .await;
             })
             .await;
     }

@@ -19,14 +19,14 @@ use std::time::{Duration, Instant};
 
 use protocol::msg::{
     ClaimReply, ClaimRequest, CompleteRequest, Lease, RenewReply, RenewRequest, TaskOutcome,
-    TaskResult,
+    TaskResult, TaskSpec,
 };
 use protocol::{KeySpace, TaskId, WorkerId, rpc};
 use tokio::sync::{Notify, Semaphore, watch};
 use tracing::Instrument;
 use zenoh::Session;
 
-use crate::compute::{TaskFailure, compute, spec_mesh};
+use crate::compute::{TaskFailure, compute, on_pool, spec_mesh};
 use crate::mesh_cache::{MeshCache, SharedMeshes};
 use crate::outbox::{Outbox, deliver_loop, send_results};
 
@@ -459,21 +459,17 @@ async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
         }
         None => None,
     };
-    if let (Some(m), protocol::msg::TaskSpec::Sample { params, round, .. }) = (&mesh, &lease.spec) {
+    if let (Some(m), TaskSpec::Sample { params, round, .. }) = (&mesh, &lease.spec) {
         shared.meshes.rounds.drawn(&shared.pool, m, params, *round).await;
     }
     if !shared.cfg.faults.task_delay.is_zero() {
         tokio::time::sleep(shared.cfg.faults.task_delay).await;
     }
-    let (tx, rx) = tokio::sync::oneshot::channel();
     let spec = lease.spec.clone();
-    shared.pool.spawn(move || {
-        let _ = tx.send(compute(&spec, mesh.as_deref()));
-    });
-    match rx.await {
-        Ok(Ok(out)) => TaskOutcome::Done(out),
-        Ok(Err(TaskFailure { retryable, message })) => TaskOutcome::Failed { retryable, message },
-        Err(_) => TaskOutcome::Failed { retryable: true, message: "compute pool stopped".into() },
+    let done = on_pool(&shared.pool, move || compute(&spec, mesh.as_deref())).await;
+    match done.unwrap_or_else(|| Err(TaskFailure::pool_stopped())) {
+        Ok(out) => TaskOutcome::Done(out),
+        Err(TaskFailure { retryable, message }) => TaskOutcome::Failed { retryable, message },
     }
 }
 
