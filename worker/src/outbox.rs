@@ -16,7 +16,7 @@ use tokio::sync::{Notify, OwnedSemaphorePermit, Semaphore};
 use crate::run::{Shared, backoff, lock};
 
 /// Most results sent in one request.
-const BATCH: usize = 256;
+pub(crate) const BATCH: usize = 256;
 
 /// A result waiting for its acknowledgement.
 struct Pending {

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use protocol::msg::{
     ClaimReply, ClaimRequest, CompleteRequest, Lease, RenewReply, RenewRequest, TaskOutcome,
-    TaskResult, TaskSpec,
+    TaskOutput, TaskResult, TaskSpec,
 };
 use protocol::{KeySpace, TaskId, WorkerId, rpc};
 use tokio::sync::{Notify, Semaphore, watch};
@@ -108,6 +108,12 @@ impl Default for Timeouts {
 /// coordinator never idles the slots (a group commit acknowledges them all), few enough to
 /// bound what the worker holds.
 const OUTBOX_PER_SLOT: usize = 4;
+
+/// How many results the outbox holds: [`OUTBOX_PER_SLOT`] per slot, and at least two full
+/// requests, so that short tasks fill the next request while one is being committed.
+fn outbox_capacity(slots: usize) -> usize {
+    (OUTBOX_PER_SLOT * slots).max(2 * crate::outbox::BATCH)
+}
 
 /// Most leases held ahead of the slots, per slot.
 pub const AHEAD_PER_SLOT: usize = 8;
@@ -258,7 +264,7 @@ pub async fn run(
         pool,
         held: Mutex::new(BTreeMap::new()),
         renew_every: Mutex::new(Duration::from_secs(3)),
-        outbox: Outbox::new(OUTBOX_PER_SLOT * cfg.slots.max(1) as usize),
+        outbox: Outbox::new(outbox_capacity(cfg.slots.max(1) as usize)),
         compute: Arc::new(Semaphore::new(cfg.slots.max(1) as usize)),
         outstanding: AtomicUsize::new(0),
         finished: Notify::new(),
@@ -287,7 +293,7 @@ pub async fn run(
             break;
         }
     }
-    let capacity = OUTBOX_PER_SLOT * shared.slots();
+    let capacity = outbox_capacity(shared.slots());
     while !shared.outbox.is_idle(capacity) && tokio::time::Instant::now() < drain_until {
         tokio::time::sleep(Duration::from_millis(10)).await; // ok: polls the outbox, bounded by the drain
     }
@@ -464,6 +470,10 @@ async fn compute_task(shared: &Arc<Shared>, lease: &Lease) -> TaskOutcome {
     }
     if !shared.cfg.faults.task_delay.is_zero() {
         tokio::time::sleep(shared.cfg.faults.task_delay).await;
+    }
+    // A no-op has nothing to compute: it answers on the spot, without a trip to the pool.
+    if let TaskSpec::Noop = lease.spec {
+        return TaskOutcome::Done(TaskOutput::Noop);
     }
     let spec = lease.spec.clone();
     let done = on_pool(&shared.pool, move || compute(&spec, mesh.as_deref())).await;
