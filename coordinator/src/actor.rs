@@ -329,7 +329,13 @@ pub(crate) fn load(store: &Store, keep_finished: usize) -> Result<Vec<Event>, St
         }
         let mut results = Vec::new();
         let mut unreadable = None;
-        for (task, bytes) in store.results_of(&record.id)? {
+        let stored = store.results_of(&record.id)?;
+        for e in &stored.unreadable {
+            damaged += 1;
+            tracing::error!(job = %record.id, error = %e, "stored task results cannot be decoded");
+            unreadable.get_or_insert_with(|| e.clone());
+        }
+        for (task, bytes) in stored.results {
             match decode_record::<TaskOutput>(&bytes) {
                 Ok(o) => results.push((task, o)),
                 Err(e) => {
@@ -397,9 +403,11 @@ impl Actor {
                 }
                 Command::Publish { job, event } => batch.items.push(Deferred::Publish(job, event)),
                 Command::PersistJob(rec) => batch.writes.push(Write::Job(rec)),
-                Command::PersistResult { task, output } => {
-                    batch.writes.push(Write::Result(task, output))
-                }
+                Command::PersistResult { task, output } => match batch.writes.last_mut() {
+                    // A run of one job's results is one record (nothing is reordered).
+                    Some(Write::Results(job, run)) if *job == task.job => run.push((task, output)),
+                    _ => batch.writes.push(Write::Results(task.job.clone(), vec![(task, output)])),
+                },
                 Command::PersistGraspSet { job, created_ms: _, set } => {
                     batch.writes.push(Write::GraspSet(job, set))
                 }
@@ -704,7 +712,9 @@ mod tests {
 
     use super::*;
     use crate::engine::{EngineConfig, JobKind, JobRecord};
-    use crate::store::{Fault, FaultKind, MeshMeta, SledStore, Storage, StoreConfig, StoreError};
+    use crate::store::{
+        Fault, FaultKind, MeshMeta, ResultScan, SledStore, Storage, StoreConfig, StoreError,
+    };
 
     /// Sled, with a switch that makes `flush` fail as a full disk does (and, like sled,
     /// refuse later writes until reopened).
@@ -714,6 +724,8 @@ mod tests {
         fail: AtomicBool,
         fault: Mutex<Option<Fault>>,
         flushes: AtomicUsize,
+        /// `put_results` calls: the records of several results written.
+        batches: AtomicUsize,
         /// While set, a flush waits (a slow disk) until it is cleared.
         hold: (Mutex<bool>, std::sync::Condvar),
     }
@@ -820,7 +832,16 @@ mod tests {
             self.check()?;
             self.inner.put_result(task, output)
         }
-        fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
+        fn put_results(
+            &self,
+            job: &JobId,
+            results: Vec<protocol::msg::StoredResult>,
+        ) -> Result<(), StoreError> {
+            self.check()?;
+            self.batches.fetch_add(1, Ordering::SeqCst);
+            self.inner.put_results(job, results)
+        }
+        fn results_of(&self, job: &JobId) -> Result<crate::store::ResultScan, StoreError> {
             self.inner.results_of(job)
         }
         fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError> {
@@ -863,6 +884,7 @@ mod tests {
                 fail: AtomicBool::new(false),
                 fault: Mutex::new(None),
                 flushes: AtomicUsize::new(0),
+                batches: AtomicUsize::new(0),
                 hold: (Mutex::new(false), std::sync::Condvar::new()),
             });
             let store: Store = flaky.clone();
@@ -1071,15 +1093,129 @@ mod tests {
         // All four in one request: one ack each, in order.
         let acks = rig.engine.complete(done(&leases)).await.unwrap().acks;
         assert_eq!(acks, [ResultAck::Accepted; 4]);
-        assert!(!rig.flaky.inner.results_of(&cancelled).unwrap().is_empty(), "no result stored");
+        assert!(
+            !rig.flaky.inner.results_of(&cancelled).unwrap().results.is_empty(),
+            "no result stored"
+        );
         rig.engine.cancel(cancelled.clone()).await.unwrap();
         match rig.engine.status(finished.clone()).await.unwrap() {
             StatusReply::Status(s) => assert_eq!(s.state, JobState::Done, "{s:?}"),
             other => panic!("{other:?}"),
         }
         for job in [&finished, &cancelled] {
-            assert_eq!(rig.flaky.inner.results_of(job).unwrap(), Vec::new(), "{job} kept results");
+            assert_eq!(
+                rig.flaky.inner.results_of(job).unwrap(),
+                ResultScan::default(),
+                "{job} kept results"
+            );
         }
+    }
+
+    /// One request's results are one record per job (not one per task), and a replay reads
+    /// them back with records of one result, the layout of older databases.
+    #[tokio::test(flavor = "multi_thread")]
+    async fn a_requests_results_are_one_record_per_job_and_replay_with_older_records() {
+        let rig = Rig::new();
+        let a = rig.submit_until_accepted(noop_job("a", 8)).await;
+        let b = rig.submit_until_accepted(noop_job("b", 8)).await;
+        let leases = rig.engine.claim(worker(), 12, 12, 0).await.unwrap().leases;
+        assert_eq!(leases.len(), 12, "{leases:?}");
+        let of = |job: &JobId| leases.iter().filter(|l| l.task.job == *job).count();
+        assert!(of(&a) > 0 && of(&b) > 0, "{leases:?}");
+        // All but a's last, so that neither job ends (an ended job's results are dropped).
+        let last_of_a = leases.iter().rposition(|l| l.task.job == a).unwrap();
+        let mut leases = leases;
+        leases.remove(last_of_a);
+        let acks = rig.engine.complete(done(&leases)).await.unwrap().acks;
+        assert_eq!(acks, [ResultAck::Accepted; 11]);
+        // Leases come job by job, so the request holds one run of each job's results.
+        assert_eq!(rig.flaky.batches.load(Ordering::SeqCst), 2);
+        // A result stored as its own record, as an older build did (b's task 7 is unleased).
+        let old = TaskId { job: b.clone(), stage: protocol::TaskStage::Noop, chunk: 7 };
+        assert!(!leases.iter().any(|l| l.task == old), "{leases:?}");
+        rig.flaky.inner.put_result(&old, &encode_record(&TaskOutput::Noop)).unwrap();
+        let store: Store = rig.flaky.clone();
+        let events = load(&store, 10).unwrap();
+        let mut recovered = std::collections::BTreeMap::new();
+        for e in events {
+            match e {
+                Event::Recover { record, results } => {
+                    let mut tasks: Vec<TaskId> = results.into_iter().map(|(t, _)| t).collect();
+                    tasks.sort();
+                    recovered.insert(record.id, tasks);
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        let leased = |job: &JobId| -> Vec<TaskId> {
+            leases.iter().filter(|l| l.task.job == *job).map(|l| l.task.clone()).collect()
+        };
+        let mut want_b = leased(&b);
+        want_b.push(old);
+        want_b.sort();
+        assert_eq!(recovered.get(&a), Some(&leased(&a)));
+        assert_eq!(recovered.get(&b), Some(&want_b));
+    }
+
+    /// A record of several results that does not decode fails its job at replay with the
+    /// reason, like a record of one; the other jobs resume and the bytes stay.
+    #[test]
+    fn an_unreadable_record_of_several_results_fails_its_job_at_replay() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = StoreConfig::new(dir.path().join("db"));
+        let task = |job: &str, chunk| TaskId {
+            job: JobId::new(job).unwrap(),
+            stage: protocol::TaskStage::Noop,
+            chunk,
+        };
+        {
+            let (store, _) = SledStore::open(&cfg).unwrap();
+            for j in ["bad", "good"] {
+                store.put_job(&noop_job(j, 3)).unwrap();
+                let results = (0..2)
+                    .map(|c| protocol::msg::StoredResult {
+                        task: task(j, c),
+                        output: encode_record(&TaskOutput::Noop),
+                    })
+                    .collect();
+                store.put_results(&JobId::new(j).unwrap(), results).unwrap();
+            }
+            store.flush().unwrap();
+        }
+        {
+            // Damage bad's record under sled's own key: the job id, NUL, the mark 0xff, an id.
+            let db = sled::open(&cfg.dir).unwrap();
+            let tree = db.open_tree("task_results").unwrap();
+            let key = tree.scan_prefix(b"bad\0").keys().next().unwrap().unwrap();
+            assert_eq!(key[4], 0xff, "{key:?}");
+            tree.insert(key, &[RECORD_VERSION, 0xff, 0xfe][..]).unwrap();
+            db.flush().unwrap();
+        }
+        let (store, _) = SledStore::open(&cfg).unwrap();
+        let scan = store.results_of(&JobId::new("bad").unwrap()).unwrap();
+        assert_eq!((scan.results.len(), scan.unreadable.len()), (0, 1), "{scan:?}");
+        let store: Store = store;
+        let events = load(&store, 10).unwrap();
+        assert_eq!(events.len(), 2, "{events:?}");
+        for e in &events {
+            match e {
+                Event::RecoverFailed { record, reason } => {
+                    assert_eq!(record.id.as_str(), "bad");
+                    assert!(reason.contains("several task results cannot be read"), "{reason}");
+                }
+                Event::Recover { record, results } => {
+                    assert_eq!(record.id.as_str(), "good");
+                    assert_eq!(results.len(), 2);
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        let bad = JobId::new("bad").unwrap();
+        assert_eq!(store.results_of(&bad).unwrap().unreadable.len(), 1, "replay removed the bytes");
+        store.delete_results_of(&bad).unwrap();
+        assert_eq!(store.results_of(&bad).unwrap(), ResultScan::default());
+        let good = store.results_of(&JobId::new("good").unwrap()).unwrap();
+        assert_eq!(good.results.len(), 2, "{good:?}");
     }
 
     /// A stored result that does not decode is never dropped quietly: replay fails its job
@@ -1118,7 +1254,7 @@ mod tests {
             }
         }
         assert!(events.iter().any(|e| matches!(e, Event::RecoverFailed { .. })));
-        assert_eq!(store.results_of(&bad.id).unwrap().len(), 1, "replay removed the bytes");
+        assert_eq!(store.results_of(&bad.id).unwrap().results.len(), 1, "replay removed the bytes");
         // The engine fails it, durably, with the reason.
         let mut engine = Engine::new(EngineConfig::default(), 1);
         for e in events {

@@ -12,8 +12,8 @@
 use std::collections::HashSet;
 
 use protocol::msg::{
-    CompleteReply, GraspsReply, JobEvent, JobList, Refused, StatusReply, SubmitReply, TaskOutput,
-    WorkerList,
+    CompleteReply, GraspsReply, JobEvent, JobList, Refused, StatusReply, StoredResult, SubmitReply,
+    TaskOutput, WorkerList,
 };
 use protocol::{JobId, TaskId, encode_record};
 use tokio::sync::{mpsc, oneshot};
@@ -36,7 +36,8 @@ pub(crate) enum Deferred {
 pub(crate) enum Write {
     /// A job record; a job that ended (done, failed, cancelled) also drops its results.
     Job(JobRecord),
-    Result(TaskId, TaskOutput),
+    /// Results of one job, stored as one record.
+    Results(JobId, Vec<(TaskId, TaskOutput)>),
     GraspSet(JobId, Box<planner::output::GraspSet>),
 }
 
@@ -194,7 +195,13 @@ fn write(store: &Store, w: Write) -> Result<(), StoreError> {
             }
             Ok(())
         }
-        Write::Result(task, output) => store.put_result(&task, &encode_record(&output)),
+        Write::Results(job, results) => {
+            let results = results
+                .into_iter()
+                .map(|(task, output)| StoredResult { task, output: encode_record(&output) })
+                .collect();
+            store.put_results(&job, results)
+        }
         Write::GraspSet(job, set) => persist_set(store, &job, set),
     }
 }

@@ -369,6 +369,26 @@ pub struct TaskResult {
     pub outcome: TaskOutcome,
 }
 
+/// The stored results of several tasks of one job: one record in the coordinator's
+/// database per job and group commit, where one record per task made the store's inserts
+/// the largest part of the coordinator's work per short task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResultBatch {
+    /// The results, in the order they were accepted.
+    pub results: Vec<StoredResult>,
+}
+
+/// One task's result in a [`ResultBatch`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StoredResult {
+    /// The task.
+    pub task: TaskId,
+    /// Its [`TaskOutput`] as a record of its own (`encode_record`), so that one that does
+    /// not decode names its task.
+    #[serde(with = "crate::bytes")]
+    pub output: Vec<u8>,
+}
+
 /// `queue/complete` request: every result a worker has ready, in one message (one group
 /// commit acknowledges them all).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -229,6 +229,9 @@ fn every_message_round_trips() {
     for output in [TaskOutput::Prepare(prepared), TaskOutput::Sample(vec![candidate])] {
         round_trip(output);
     }
+    // The stored layout of a group's results (a record: these bytes after its version).
+    let stored = StoredResult { task: task(), output: encode_record(&TaskOutput::Noop) };
+    round_trip(ResultBatch { results: vec![stored] });
     check_golden(&SEEN.with(|s| s.borrow().clone()));
 }
 

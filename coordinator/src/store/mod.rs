@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError, RwLock};
 
 use planner::mesh::MeshHash;
-use protocol::msg::{GraspSetEntry, Refusal, Refused};
+use protocol::msg::{GraspSetEntry, Refusal, Refused, ResultBatch, StoredResult};
 use protocol::{JobId, ParamsHash, TaskId, decode_record, encode_record};
 use serde::{Deserialize, Serialize};
 
@@ -303,6 +303,18 @@ fn result_key(task: &TaskId) -> Vec<u8> {
     k
 }
 
+/// After a job's prefix, this byte starts the key of a record of several results (the key
+/// of a one-result record goes on with its encoded task id, which starts with the record
+/// version, 1); a number from sled's id generator, unique in the database, follows it.
+const BATCH_MARK: u8 = 0xff;
+
+fn batch_key(job: &JobId, id: u64) -> Vec<u8> {
+    let mut k = results_prefix(job);
+    k.push(BATCH_MARK);
+    k.extend_from_slice(&id.to_be_bytes());
+    k
+}
+
 fn results_prefix(job: &JobId) -> Vec<u8> {
     let mut prefix = job.as_str().as_bytes().to_vec();
     prefix.push(0);
@@ -380,11 +392,16 @@ pub trait Storage: Send + Sync {
     /// Every job record, and the records that do not decode (kept as they are).
     fn jobs(&self) -> Result<JobScan, StoreError>;
 
-    /// Stores the encoded result of `task`.
+    /// Stores the encoded result of `task` as a record of its own (the layout of databases
+    /// written before [`Storage::put_results`], still read).
     fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError>;
 
-    /// Every stored result of `job`, as `(task, encoded output)`.
-    fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError>;
+    /// Stores the encoded results of several tasks of `job` as one record, a
+    /// [`ResultBatch`]: one insert for the lot.
+    fn put_results(&self, job: &JobId, results: Vec<StoredResult>) -> Result<(), StoreError>;
+
+    /// Every stored result of `job`, from records of one result and of many alike.
+    fn results_of(&self, job: &JobId) -> Result<ResultScan, StoreError>;
 
     /// Drops the task results of a job that ended (done, failed or cancelled).
     fn delete_results_of(&self, job: &JobId) -> Result<(), StoreError>;
@@ -404,6 +421,16 @@ pub struct JobScan {
     /// The ones that do not: `(job id as stored, why)`. They are reported, never replayed,
     /// and their bytes are left alone.
     pub unreadable: Vec<(String, String)>,
+}
+
+/// What a job's stored results hold.
+#[derive(Debug, Default, PartialEq)]
+pub struct ResultScan {
+    /// `(task, encoded output)`, those of one-result records first, in key order.
+    pub results: Vec<(TaskId, Vec<u8>)>,
+    /// Why each record of several results that does not decode cannot be read (its tasks
+    /// are then unknown). Its bytes are left alone.
+    pub unreadable: Vec<String>,
 }
 
 /// Checks the directory before sled touches it: it exists and is a directory, or it is
@@ -771,16 +798,36 @@ impl Storage for SledStore {
         self.write(|t| t.result_values().insert(&result_key(task), output))
     }
 
-    fn results_of(&self, job: &JobId) -> Result<Vec<(TaskId, Vec<u8>)>, StoreError> {
+    fn put_results(&self, job: &JobId, results: Vec<StoredResult>) -> Result<(), StoreError> {
+        self.write(|t| {
+            let key = batch_key(job, t.db.generate_id()?);
+            t.result_values().insert(&key, &encode_record(&ResultBatch { results }))
+        })
+    }
+
+    fn results_of(&self, job: &JobId) -> Result<ResultScan, StoreError> {
         self.read(|t| {
             let prefix = results_prefix(job);
-            let mut out = Vec::new();
+            let mut out = ResultScan::default();
             let values = t.result_values();
             for k in values.keys_with_prefix(&prefix)? {
-                let task: TaskId = decode_record(&k[prefix.len()..])
+                let rest = &k[prefix.len()..];
+                if rest.first() == Some(&BATCH_MARK) {
+                    let Some(v) = values.get(&k)? else { continue };
+                    match decode_record::<ResultBatch>(&v) {
+                        Ok(b) => {
+                            out.results.extend(b.results.into_iter().map(|r| (r.task, r.output)))
+                        }
+                        Err(e) => out.unreadable.push(format!(
+                            "a stored record of several task results cannot be read: {e}"
+                        )),
+                    }
+                    continue;
+                }
+                let task: TaskId = decode_record(rest)
                     .map_err(|source| StoreError::Decode { key: "task_results".into(), source })?;
                 if let Some(v) = values.get(&k)? {
-                    out.push((task, v));
+                    out.results.push((task, v));
                 }
             }
             Ok(out)
