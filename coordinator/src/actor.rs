@@ -48,7 +48,12 @@ const RECOVER_EVERY_MS: u64 = 500;
 /// A request to the engine thread, with its typed reply slot.
 pub(crate) enum Request {
     /// Queue a validated job.
-    Submit { record: Box<JobRecord>, reply: oneshot::Sender<SubmitReply> },
+    Submit {
+        record: Box<JobRecord>,
+        /// The job's mesh, written with its record.
+        mesh: Option<Box<crate::pending::MeshWrite>>,
+        reply: oneshot::Sender<SubmitReply>,
+    },
     /// A worker asks for leases (long-poll until `wait_until`).
     Claim {
         worker: WorkerId,
@@ -108,8 +113,12 @@ impl EngineHandle {
     }
 
     /// Queues a job.
-    pub(crate) async fn submit(&self, record: JobRecord) -> Result<SubmitReply, Gone> {
-        self.call(|reply| Request::Submit { record: Box::new(record), reply }).await
+    pub(crate) async fn submit(
+        &self,
+        record: JobRecord,
+        mesh: Option<Box<crate::pending::MeshWrite>>,
+    ) -> Result<SubmitReply, Gone> {
+        self.call(|reply| Request::Submit { record: Box::new(record), mesh, reply }).await
     }
 
     /// Asks for leases.
@@ -221,7 +230,7 @@ impl Waiters {
         self.next += 1;
         let token = self.next;
         match req {
-            Request::Submit { record, reply } => {
+            Request::Submit { record, reply, .. } => {
                 self.submit.0.insert(token, reply);
                 Event::Submit { token, record: *record }
             }
@@ -394,8 +403,9 @@ impl Actor {
     /// only then answers and publishes. Leases and renewals acknowledge nothing, so they are
     /// answered at once: a lease on a task that a failed batch created is fenced off by the
     /// next epoch.
-    fn execute(&mut self, cmds: Vec<Command>) {
-        let mut batch = Batch::default();
+    fn execute(&mut self, meshes: Vec<Write>, cmds: Vec<Command>) {
+        // The submissions' meshes first: the flush that answers them covers both.
+        let mut batch = Batch { writes: meshes, items: Vec::new() };
         for c in cmds {
             match c {
                 Command::Reply { token, reply } => {
@@ -545,9 +555,13 @@ impl Actor {
                     let t = self.now();
                     let mut failure = None;
                     let mut unanswered = Vec::new();
+                    let mut meshes = Vec::new();
                     for input in batch {
                         match input {
-                            Input::Call(req) => {
+                            Input::Call(mut req) => {
+                                if let Request::Submit { mesh, .. } = &mut req {
+                                    meshes.extend(mesh.take().map(Write::Mesh));
+                                }
                                 let e = self.waiters.event(req);
                                 engine.handle(t, e);
                             }
@@ -571,7 +585,7 @@ impl Actor {
                     } else {
                         engine.tick(self.now());
                         let cmds = engine.take_commands();
-                        self.execute(cmds);
+                        self.execute(meshes, cmds);
                         match self.store.fault() {
                             // A write failed (here or in an upload): sled refuses every
                             // write now, so stop before the next batch is lost.
@@ -616,7 +630,7 @@ impl Actor {
                                 }
                                 engine.tick(self.now());
                                 let cmds = engine.take_commands();
-                                self.execute(cmds);
+                                self.execute(Vec::new(), cmds);
                                 Mode::Running(Box::new(engine))
                             }
                             Err(e) if e.kind() == FaultKind::Stuck => {
@@ -900,7 +914,7 @@ mod tests {
         async fn submit_until_accepted(&self, record: JobRecord) -> JobId {
             let deadline = Instant::now() + Duration::from_secs(20);
             loop {
-                match self.engine.submit(record.clone()).await.unwrap() {
+                match self.engine.submit(record.clone(), None).await.unwrap() {
                     SubmitReply::Accepted { job, .. } => return job,
                     SubmitReply::Refused(r) => {
                         assert_eq!(r.code, Refusal::StorageFull, "{r:?}");
@@ -952,7 +966,7 @@ mod tests {
         let mut rig = Rig::new();
         rig.flaky.fail.store(true, Ordering::SeqCst);
         let started = Instant::now();
-        match rig.engine.submit(noop_job("lost", 3)).await.unwrap() {
+        match rig.engine.submit(noop_job("lost", 3), None).await.unwrap() {
             SubmitReply::Refused(r) => {
                 assert_eq!(r.code, Refusal::StorageFull, "{r:?}");
                 assert!(r.message.contains("full"), "{}", r.message);
@@ -965,7 +979,7 @@ mod tests {
             started.elapsed()
         );
         // While the disk stays full every submission is refused at once, nothing is published.
-        match rig.engine.submit(noop_job("also-lost", 1)).await.unwrap() {
+        match rig.engine.submit(noop_job("also-lost", 1), None).await.unwrap() {
             SubmitReply::Refused(r) => assert_eq!(r.code, Refusal::StorageFull),
             other => panic!("{other:?}"),
         }

@@ -34,6 +34,8 @@ pub(crate) enum Deferred {
 
 /// A record to write.
 pub(crate) enum Write {
+    /// A mesh a submission took in (before its job's record).
+    Mesh(Box<crate::pending::MeshWrite>),
     /// A job record; a job that ended (done, failed, cancelled) also drops its results.
     Job(JobRecord),
     /// Results of one job, stored as one record.
@@ -188,6 +190,8 @@ fn commit(
 
 fn write(store: &Store, w: Write) -> Result<(), StoreError> {
     match w {
+        // Dropped after the write: its blob is served from memory until then.
+        Write::Mesh(m) => m.write(store),
         Write::Job(rec) => {
             store.put_job(&rec)?;
             if rec.state.is_terminal() {

@@ -1,10 +1,12 @@
 //! Job intake: decode a submission, parse and validate the mesh with the planner (behind
 //! its panic boundary, off the async executor), hash it, answer from the cache when the
-//! (mesh, params) pair is known, else store the mesh and queue the job. A mesh just loaded
-//! is handed to the in-process workers (the `offer`) before it is written, so that they
-//! index it while the store works; a mesh the store already holds is not written again,
-//! and a file uploaded again is not even parsed again (`uploads`).
+//! (mesh, params) pair is known, else queue the job with the mesh's write, which the commit
+//! thread makes with the job's record (`pending`). A mesh just loaded is handed to the
+//! in-process workers (the `offer`) at once, so that they index it while the store works; a
+//! mesh the store already holds is not written again, and a file uploaded again is not even
+//! parsed again (`uploads`).
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use planner::math::Point3;
@@ -17,6 +19,7 @@ use protocol::msg::{
 use protocol::{JobId, ParamsHash, decode, decode_record, encode_record};
 
 use crate::engine::{JobKind, JobRecord};
+use crate::pending::{MeshWrite, PendingMeshes};
 use crate::store::{MeshMeta, Store};
 use crate::uploads::{UploadKey, Uploads};
 
@@ -30,8 +33,8 @@ pub(crate) type Offer<'a> = &'a (dyn Fn(MeshHash, LoadedMesh) + Sync);
 
 /// A validated submission, ready for the engine, or an immediate answer.
 pub(crate) enum Intake {
-    /// Queue this job.
-    Queue(Box<JobRecord>),
+    /// Queue this job, and write its mesh with its record (`None`: the store holds it).
+    Queue(Box<JobRecord>, Option<Box<MeshWrite>>),
     /// Answer now (cache hit or refusal).
     Answer(SubmitReply),
 }
@@ -99,7 +102,32 @@ pub(crate) fn load_with(
     Ok((loaded, hash))
 }
 
-/// Stores a loaded mesh (its blob, unless the store holds it already, and its listing
+/// A loaded mesh's summary, its blob record unless the store holds it already, and its
+/// listing facts; `offer` gets the mesh once its blob is encoded.
+fn encode_mesh(
+    store: &Store,
+    loaded: LoadedMesh,
+    hash: MeshHash,
+    offer: Offer<'_>,
+) -> Result<(MeshSummary, Option<Vec<u8>>, MeshMeta), crate::store::StoreError> {
+    let s = summary(&loaded.mesh, hash, &loaded.report);
+    // A mesh's blob is a function of its hash: a stored one is never rewritten.
+    let blob = match store.has_mesh(&hash)? {
+        true => None,
+        false => Some(encode_record(&blob_of(&loaded, hash))),
+    };
+    offer(hash, loaded);
+    let meta = MeshMeta {
+        vertices: s.vertices,
+        faces: s.faces,
+        closed: s.closed,
+        bounds: s.bounds,
+        created_ms: now_ms(),
+    };
+    Ok((s, blob, meta))
+}
+
+/// Stores a loaded mesh now (its blob, unless the store holds it already, and its listing
 /// facts) and returns its summary. `offer` gets the mesh once its blob is encoded, before
 /// the write.
 pub(crate) fn store_mesh(
@@ -108,23 +136,10 @@ pub(crate) fn store_mesh(
     hash: MeshHash,
     offer: Offer<'_>,
 ) -> Result<MeshSummary, crate::store::StoreError> {
-    let s = summary(&loaded.mesh, hash, &loaded.report);
-    // A mesh's blob is a function of its hash: a stored one is never rewritten.
-    let blob = match store.has_mesh(&hash)? {
-        true => None,
-        false => Some(encode_record(&blob_of(&loaded, hash))),
-    };
-    offer(hash, loaded);
+    let (s, blob, meta) = encode_mesh(store, loaded, hash, offer)?;
     if let Some(blob) = blob {
         store.put_mesh(&hash, &blob)?;
     }
-    let meta = MeshMeta {
-        vertices: s.vertices,
-        faces: s.faces,
-        closed: s.closed,
-        bounds: s.bounds,
-        created_ms: now_ms(),
-    };
     store.put_mesh_meta(&hash, &meta)?;
     Ok(s)
 }
@@ -135,9 +150,10 @@ pub(crate) fn intake_bytes(
     payload: &[u8],
     uploads: &Uploads,
     offer: Offer<'_>,
+    pending: &Arc<PendingMeshes>,
 ) -> Intake {
     match decode::<Submission>(payload) {
-        Ok(sub) => intake(store, sub, uploads, offer),
+        Ok(sub) => intake(store, sub, uploads, offer, pending),
         Err(e) => Intake::Answer(SubmitReply::Refused(refused(Refusal::BadRequest, e.to_string()))),
     }
 }
@@ -148,17 +164,19 @@ pub(crate) fn intake(
     sub: Submission,
     uploads: &Uploads,
     offer: Offer<'_>,
+    pending: &Arc<PendingMeshes>,
 ) -> Intake {
     let req = match sub {
         Submission::Noop { tasks } => {
-            return Intake::Queue(Box::new(JobRecord {
+            let record = JobRecord {
                 id: new_job_id(),
                 kind: JobKind::Noop { tasks: tasks.clamp(1, 1_000_000) },
                 state: JobState::Queued,
                 error: None,
                 created_ms: now_ms(),
                 progress: Vec::new(),
-            }));
+            };
+            return Intake::Queue(Box::new(record), None);
         }
         Submission::Plan(r) => r,
     };
@@ -174,9 +192,10 @@ pub(crate) fn intake(
             return Intake::Answer(SubmitReply::Refused(refused(Refusal::Internal, e.to_string())));
         }
     };
-    let summary = match &req.mesh {
+    let (summary, write) = match &req.mesh {
         MeshSource::Bytes { data, obj } => {
-            match take_in_bytes(store, data, *obj, &req.params, &params_hash, uploads, offer) {
+            let taken = take_in_bytes(store, data, *obj, &req.params, &params_hash, uploads);
+            match taken.and_then(|t| t.write_to(store, uploads, offer, pending)) {
                 Ok(s) => s,
                 Err(answer) => return Intake::Answer(answer),
             }
@@ -208,7 +227,7 @@ pub(crate) fn intake(
                 vertices: blob.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(),
                 faces: blob.faces.clone(),
             };
-            summary(&mesh, *hash, &blob.report)
+            (summary(&mesh, *hash, &blob.report), None)
         }
     };
     let record = JobRecord {
@@ -219,12 +238,48 @@ pub(crate) fn intake(
         created_ms: now_ms(),
         progress: Vec::new(),
     };
-    Intake::Queue(Box::new(record))
+    Intake::Queue(Box::new(record), write)
 }
 
-/// The summary of an uploaded file's mesh: remembered from an earlier upload of the same
-/// bytes (see [`Uploads`]) while the store holds its mesh, else loaded, stored and
-/// remembered. `Err` is the immediate answer: a cache hit or a refusal.
+/// An uploaded file's mesh, as intake found it.
+enum Taken {
+    /// Known by its bytes, and stored.
+    Known(MeshSummary),
+    /// Loaded now.
+    Loaded(UploadKey, LoadedMesh, MeshHash),
+}
+
+impl Taken {
+    /// The mesh's summary and, for a mesh loaded now, its write (for the job's commit).
+    fn write_to(
+        self,
+        store: &Store,
+        uploads: &Uploads,
+        offer: Offer<'_>,
+        pending: &Arc<PendingMeshes>,
+    ) -> Result<(MeshSummary, Option<Box<MeshWrite>>), SubmitReply> {
+        match self {
+            Taken::Known(s) => Ok((s, None)),
+            Taken::Loaded(key, loaded, hash) => {
+                let started = std::time::Instant::now();
+                let (s, blob, meta) = encode_mesh(store, loaded, hash, offer)
+                    .map_err(|e| SubmitReply::Refused(e.refused()))?;
+                tracing::debug!(
+                    mesh = %hash,
+                    encode_ms = started.elapsed().as_secs_f64() * 1e3,
+                    "mesh encoded; it is written with the job's record"
+                );
+                let write = MeshWrite::new(pending, hash, blob, meta);
+                uploads.put(key, hash, s.clone());
+                Ok((s, Some(Box::new(write))))
+            }
+        }
+    }
+}
+
+/// An uploaded file's mesh: remembered from an earlier upload of the same bytes (see
+/// [`Uploads`]) while the store holds it, else loaded. `Err` is the immediate answer: a
+/// cache hit or a refusal.
 fn take_in_bytes(
     store: &Store,
     data: &[u8],
@@ -232,8 +287,7 @@ fn take_in_bytes(
     params: &PlanParams,
     params_hash: &ParamsHash,
     uploads: &Uploads,
-    offer: Offer<'_>,
-) -> Result<MeshSummary, SubmitReply> {
+) -> Result<Taken, SubmitReply> {
     let key = UploadKey::new(data, obj, params.units);
     if let Some((hash, summary)) = uploads.get(&key) {
         if let Some(hit) = cached(store, &hash, params_hash) {
@@ -242,7 +296,7 @@ fn take_in_bytes(
         match store.has_mesh(&hash) {
             Ok(true) => {
                 tracing::debug!(bytes = data.len(), mesh = %hash, "mesh known by its bytes");
-                return Ok(summary);
+                return Ok(Taken::Known(summary));
             }
             Ok(false) => uploads.forget(&key),
             Err(e) => return Err(SubmitReply::Refused(e.refused())),
@@ -250,20 +304,15 @@ fn take_in_bytes(
     }
     let started = std::time::Instant::now();
     let (loaded, hash) = load_mesh(data, obj, params).map_err(SubmitReply::Refused)?;
-    let load_ms = started.elapsed().as_secs_f64() * 1e3;
+    tracing::debug!(
+        bytes = data.len(),
+        load_ms = started.elapsed().as_secs_f64() * 1e3,
+        "mesh loaded"
+    );
     if let Some(hit) = cached(store, &hash, params_hash) {
         return Err(hit);
     }
-    let stored = store_mesh(store, loaded, hash, offer);
-    tracing::debug!(
-        bytes = data.len(),
-        load_ms,
-        store_ms = started.elapsed().as_secs_f64() * 1e3 - load_ms,
-        "mesh taken in"
-    );
-    let summary = stored.map_err(|e| SubmitReply::Refused(e.refused()))?;
-    uploads.put(key, hash, summary.clone());
-    Ok(summary)
+    Ok(Taken::Loaded(key, loaded, hash))
 }
 
 /// The cached grasp set for (mesh, params), as a submit reply.
@@ -292,7 +341,15 @@ mod tests {
         store
     }
 
-    /// Submits `data`; the queued job's mesh summary (panics on any other answer).
+    fn hash_of(r: &JobRecord) -> MeshHash {
+        match &r.kind {
+            JobKind::Plan { mesh, .. } => mesh.hash,
+            JobKind::Noop { .. } => panic!("a no-op job"),
+        }
+    }
+
+    /// Submits `data` and makes the mesh's write as the commit thread does; the queued
+    /// job's mesh summary (panics on any other answer).
     fn submit(
         store: &Store,
         uploads: &Uploads,
@@ -300,6 +357,7 @@ mod tests {
         data: &[u8],
         params: PlanParams,
     ) -> MeshSummary {
+        let pending = Arc::new(PendingMeshes::default());
         let sub = Submission::Plan(protocol::msg::SubmitRequest {
             mesh: MeshSource::Bytes { data: data.to_vec(), obj: true },
             params,
@@ -307,13 +365,54 @@ mod tests {
         let offer = |_: MeshHash, _: LoadedMesh| {
             offers.fetch_add(1, Ordering::Relaxed);
         };
-        match intake(store, sub, uploads, &offer) {
-            Intake::Queue(r) => match r.kind {
-                JobKind::Plan { mesh, .. } => mesh,
-                JobKind::Noop { .. } => panic!("a no-op job"),
-            },
+        match intake(store, sub, uploads, &offer, &pending) {
+            Intake::Queue(r, write) => {
+                if let Some(w) = write {
+                    w.write(store).expect("write");
+                }
+                assert!(pending.get(&hash_of(&r)).is_none());
+                match r.kind {
+                    JobKind::Plan { mesh, .. } => mesh,
+                    JobKind::Noop { .. } => panic!("a no-op job"),
+                }
+            }
             Intake::Answer(a) => panic!("answered: {a:?}"),
         }
+    }
+
+    /// Intake writes nothing: the mesh's write goes with the job (the commit thread makes
+    /// it before the flush that answers the submission), and until it is made the blob is
+    /// served from memory.
+    #[test]
+    fn a_new_mesh_is_written_with_its_job_and_served_from_memory_until_then() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let store = open(&dir.path().join("a"));
+        let pending = Arc::new(PendingMeshes::default());
+        let sub = Submission::Plan(protocol::msg::SubmitRequest {
+            mesh: MeshSource::Bytes { data: obj(), obj: true },
+            params: seed(1, Units::M),
+        });
+        let Intake::Queue(record, Some(write)) =
+            intake(&store, sub.clone(), &Uploads::default(), &|_, _| {}, &pending)
+        else {
+            panic!("not queued with a write");
+        };
+        let hash = hash_of(&record);
+        assert!(!store.has_mesh(&hash).expect("read"), "intake wrote the mesh");
+        let served = pending.get(&hash).expect("served while the write waits");
+        let blob: MeshBlob = decode_record(&served).expect("a blob record");
+        assert_eq!(blob.hash, hash);
+        write.write(&store).expect("write");
+        drop(write);
+        assert!(pending.get(&hash).is_none());
+        assert_eq!(store.get_mesh(&hash).expect("read").as_deref(), Some(&served[..]));
+        // Stored now, so a second job of the same mesh has no blob to write.
+        let Intake::Queue(_, Some(again)) =
+            intake(&store, sub, &Uploads::default(), &|_, _| {}, &pending)
+        else {
+            panic!("not queued with a write");
+        };
+        assert!(again.blob.is_none() && pending.get(&hash).is_none());
     }
 
     fn seed(seed: u64, units: Units) -> PlanParams {

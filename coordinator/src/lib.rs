@@ -6,6 +6,7 @@
 //! - `actor`: the engine's thread: batches events, writes them to the store, answers leases.
 //! - `commit`: the group-commit thread: one flush for the waiting batches, then their replies.
 //! - `intake`: decode and validate submissions, answer cache hits.
+//! - `pending`: meshes taken in whose write waits for their job's group commit.
 //! - `uploads`: files recently taken in, by content, so a resubmitted one is not parsed again.
 //! - `ops`: the operations both surfaces share (engine calls, store reads, intake).
 //! - `serve`: the zenoh surface: queryables, liveliness subscriber and event publisher.
@@ -19,6 +20,7 @@ pub mod engine;
 pub mod http;
 mod intake;
 mod ops;
+mod pending;
 pub mod run;
 mod serve;
 pub mod store;

@@ -18,6 +18,7 @@ use zenoh::Session;
 use crate::actor::{EngineHandle, Gone};
 use crate::engine::status_of_record;
 use crate::intake::{self, Intake};
+use crate::pending::PendingMeshes;
 use crate::store::{MeshMeta, Store, StoreError};
 use crate::uploads::Uploads;
 
@@ -37,6 +38,8 @@ pub(crate) struct Ctx {
     pub(crate) meshes: Option<worker::SharedMeshes>,
     /// Files recently taken in, by content (a resubmitted file is not parsed again).
     pub(crate) uploads: Arc<Uploads>,
+    /// Meshes taken in whose write waits for their job's group commit (served from here).
+    pub(crate) pending: Arc<PendingMeshes>,
 }
 
 impl Ctx {
@@ -88,16 +91,20 @@ pub(crate) async fn blocking<T: Send + 'static>(
 /// Validates a submission and queues it (or answers from the cache).
 pub(crate) async fn submit(ctx: &Arc<Ctx>, sub: Submission) -> SubmitReply {
     let (store, uploads, offer) = (ctx.store.clone(), ctx.uploads.clone(), ctx.offer());
-    let outcome =
-        tokio::task::spawn_blocking(move || intake::intake(&store, sub, &uploads, &offer)).await;
+    let pending = ctx.pending.clone();
+    let outcome = tokio::task::spawn_blocking(move || {
+        intake::intake(&store, sub, &uploads, &offer, &pending)
+    })
+    .await;
     queue(ctx, outcome).await
 }
 
 /// As [`submit`], from a zenoh payload (decoded on the blocking pool with the rest).
 pub(crate) async fn submit_bytes(ctx: &Arc<Ctx>, payload: Vec<u8>) -> SubmitReply {
     let (store, uploads, offer) = (ctx.store.clone(), ctx.uploads.clone(), ctx.offer());
+    let pending = ctx.pending.clone();
     let outcome = tokio::task::spawn_blocking(move || {
-        intake::intake_bytes(&store, &payload, &uploads, &offer)
+        intake::intake_bytes(&store, &payload, &uploads, &offer, &pending)
     })
     .await;
     queue(ctx, outcome).await
@@ -106,9 +113,10 @@ pub(crate) async fn submit_bytes(ctx: &Arc<Ctx>, payload: Vec<u8>) -> SubmitRepl
 async fn queue(ctx: &Arc<Ctx>, outcome: Result<Intake, tokio::task::JoinError>) -> SubmitReply {
     match outcome {
         Ok(Intake::Answer(a)) => a,
-        Ok(Intake::Queue(record)) => {
+        Ok(Intake::Queue(record, mesh)) => {
             tracing::info!(job = %record.id, "job accepted");
-            ctx.engine.submit(*record).await.unwrap_or_else(|g| SubmitReply::Refused(gone(g)))
+            let reply = ctx.engine.submit(*record, mesh).await;
+            reply.unwrap_or_else(|g| SubmitReply::Refused(gone(g)))
         }
         Err(e) => SubmitReply::Refused(internal(format!("intake failed: {e}"))),
     }
@@ -165,6 +173,11 @@ pub(crate) async fn workers(ctx: &Ctx) -> Result<WorkerList, Refused> {
 
 /// The `MeshBlob` of a stored mesh as a wire message (what workers fetch).
 pub(crate) async fn mesh_blob(ctx: &Ctx, hash: MeshHash) -> Result<Vec<u8>, Refused> {
+    // A mesh whose write is waiting is served from memory (then the store has it: the
+    // commit thread drops the pending blob only after writing it).
+    if let Some(b) = ctx.pending.get(&hash) {
+        return record_to_wire(&b).map_err(internal);
+    }
     let store = ctx.store.clone();
     blocking(move || match store.get_mesh(&hash) {
         Ok(Some(b)) => record_to_wire(&b).map_err(internal),

@@ -202,6 +202,7 @@ impl Coordinator {
             events: tokio::sync::broadcast::channel(1024).0,
             meshes: meshes.clone(),
             uploads: Default::default(),
+            pending: Default::default(),
         });
         let tasks = serve::start(ctx.clone(), events_rx).await?;
 
