@@ -118,7 +118,9 @@ pub(crate) async fn start(
 }
 
 async fn handle_submit(ctx: Arc<Ctx>, q: Query) {
-    let answer = ops::submit_bytes(&ctx, payload(&q)).await;
+    let payload = payload(&q);
+    tracing::debug!(bytes = payload.len(), "submission received");
+    let answer = ops::submit_bytes(&ctx, payload).await;
     reply(&q, encode(&answer)).await;
 }
 

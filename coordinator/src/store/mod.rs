@@ -303,6 +303,26 @@ fn result_key(task: &TaskId) -> Vec<u8> {
     k
 }
 
+/// The last of each task's results, in the order of their first appearance. A task's
+/// result stored again (a sample chunk's kept candidates, after its raw form while it waited
+/// for an earlier chunk) is in a later record, since a record of several results is never
+/// rewritten; the one-result records of older databases come first, and were overwritten in
+/// place. The superseded forms stay until the job's results are dropped.
+fn latest_of_each(results: Vec<(TaskId, Vec<u8>)>) -> Vec<(TaskId, Vec<u8>)> {
+    let mut at: std::collections::BTreeMap<TaskId, usize> = std::collections::BTreeMap::new();
+    let mut out: Vec<(TaskId, Vec<u8>)> = Vec::with_capacity(results.len());
+    for (task, bytes) in results {
+        match at.get(&task) {
+            Some(&i) => out[i].1 = bytes,
+            None => {
+                at.insert(task.clone(), out.len());
+                out.push((task, bytes));
+            }
+        }
+    }
+    out
+}
+
 /// After a job's prefix, this byte starts the key of a record of several results (the key
 /// of a one-result record goes on with its encoded task id, which starts with the record
 /// version, 1); a number from sled's id generator, unique in the database, follows it.
@@ -830,6 +850,7 @@ impl Storage for SledStore {
                     out.results.push((task, v));
                 }
             }
+            out.results = latest_of_each(out.results);
             Ok(out)
         })
     }
@@ -863,6 +884,41 @@ mod tests {
     //! Opening: which failures refuse and which quarantine.
 
     use super::*;
+
+    /// A task's result stored again is read back in its latest form, whichever layouts hold
+    /// the forms (a record of one result from an older build, records of several), also
+    /// after reopening; another task's and another job's results are untouched.
+    #[test]
+    fn the_latest_stored_form_of_a_result_is_the_one_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = StoreConfig::new(dir.path().join("db"));
+        let job = JobId::new("j").unwrap();
+        let task = |chunk| TaskId { job: job.clone(), stage: protocol::TaskStage::Noop, chunk };
+        let one = |chunk, form: &[u8]| StoredResult { task: task(chunk), output: form.to_vec() };
+        {
+            let (store, _) = SledStore::open(&cfg).unwrap();
+            store.put_result(&task(0), b"old layout").unwrap();
+            store.put_results(&job, vec![one(1, b"raw"), one(2, b"only")]).unwrap();
+            store.put_results(&job, vec![one(0, b"newer"), one(1, b"kept")]).unwrap();
+            let other = JobId::new("k").unwrap();
+            let theirs = StoredResult {
+                task: TaskId { job: other.clone(), ..task(1) },
+                output: b"x".to_vec(),
+            };
+            store.put_results(&other, vec![theirs]).unwrap();
+            store.flush().unwrap();
+        }
+        let (store, _) = SledStore::open(&cfg).unwrap();
+        let mut got = store.results_of(&job).unwrap().results;
+        got.sort();
+        let want: Vec<(TaskId, Vec<u8>)> = vec![
+            (task(0), b"newer".to_vec()),
+            (task(1), b"kept".to_vec()),
+            (task(2), b"only".to_vec()),
+        ];
+        assert_eq!(got, want);
+        assert_eq!(store.results_of(&JobId::new("k").unwrap()).unwrap().results.len(), 1);
+    }
 
     #[test]
     fn a_second_open_of_a_locked_database_is_refused_and_moves_nothing() {
