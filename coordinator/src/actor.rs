@@ -311,6 +311,20 @@ impl Waiters {
     }
 }
 
+/// Adds a result's write: a run of one job's results is one record (nothing is reordered);
+/// a sample chunk's, whose stored form is replaced when the chunk is merged (raw while it
+/// waits for an earlier one), is a record of its own, overwritten in place.
+fn push_result(writes: &mut Vec<Write>, task: protocol::TaskId, output: TaskOutput) {
+    if let protocol::TaskStage::Sample(_) = task.stage {
+        writes.push(Write::Result(task, output));
+        return;
+    }
+    match writes.last_mut() {
+        Some(Write::Results(job, run)) if *job == task.job => run.push((task, output)),
+        _ => writes.push(Write::Results(task.job.clone(), vec![(task, output)])),
+    }
+}
+
 /// Reads back what a restart resumes: every unfinished job with its stored results, and
 /// the newest `keep_finished` finished jobs (for status queries; the rest stay in the store).
 pub(crate) fn load(store: &Store, keep_finished: usize) -> Result<Vec<Event>, StoreError> {
@@ -413,11 +427,9 @@ impl Actor {
                 }
                 Command::Publish { job, event } => batch.items.push(Deferred::Publish(job, event)),
                 Command::PersistJob(rec) => batch.writes.push(Write::Job(rec)),
-                Command::PersistResult { task, output } => match batch.writes.last_mut() {
-                    // A run of one job's results is one record (nothing is reordered).
-                    Some(Write::Results(job, run)) if *job == task.job => run.push((task, output)),
-                    _ => batch.writes.push(Write::Results(task.job.clone(), vec![(task, output)])),
-                },
+                Command::PersistResult { task, output } => {
+                    push_result(&mut batch.writes, task, output)
+                }
                 Command::PersistGraspSet { job, created_ms: _, set } => {
                     batch.writes.push(Write::GraspSet(job, set))
                 }
@@ -1123,6 +1135,32 @@ mod tests {
                 "{job} kept results"
             );
         }
+    }
+
+    /// Runs of one job's results share a record; a sample chunk's result, which merging
+    /// replaces, and anything written in between end a run.
+    #[test]
+    fn results_share_a_record_per_run_of_one_job_but_sample_chunks_keep_their_own() {
+        let task = |job: &str, stage, chunk| TaskId { job: JobId::new(job).unwrap(), stage, chunk };
+        let noop = |job, chunk| task(job, protocol::TaskStage::Noop, chunk);
+        let mut writes = Vec::new();
+        for t in [noop("a", 0), noop("a", 1), task("a", protocol::TaskStage::Sample(0), 2)] {
+            push_result(&mut writes, t, TaskOutput::Noop);
+        }
+        push_result(&mut writes, noop("a", 3), TaskOutput::Noop);
+        push_result(&mut writes, noop("b", 0), TaskOutput::Noop);
+        writes.push(Write::Job(noop_job("b", 3)));
+        push_result(&mut writes, noop("b", 1), TaskOutput::Noop);
+        let shape: Vec<String> = writes
+            .iter()
+            .map(|w| match w {
+                Write::Results(job, run) => format!("{job}x{}", run.len()),
+                Write::Result(t, _) => format!("own {t}"),
+                Write::Job(r) => format!("job {}", r.id),
+                _ => "other".into(),
+            })
+            .collect();
+        assert_eq!(shape, ["ax2", "own sample-0/a/2", "ax1", "bx1", "job b", "bx1"]);
     }
 
     /// One request's results are one record per job (not one per task), and a replay reads

@@ -38,6 +38,8 @@ pub(crate) enum Write {
     Mesh(Box<crate::pending::MeshWrite>),
     /// A job record; a job that ended (done, failed, cancelled) also drops its results.
     Job(JobRecord),
+    /// A result stored as a record of its own (one that may be replaced: a sample chunk's).
+    Result(TaskId, TaskOutput),
     /// Results of one job, stored as one record.
     Results(JobId, Vec<(TaskId, TaskOutput)>),
     GraspSet(JobId, Box<planner::output::GraspSet>),
@@ -199,6 +201,7 @@ fn write(store: &Store, w: Write) -> Result<(), StoreError> {
             }
             Ok(())
         }
+        Write::Result(task, output) => store.put_result(&task, &encode_record(&output)),
         Write::Results(job, results) => {
             let results = results
                 .into_iter()

@@ -303,11 +303,11 @@ fn result_key(task: &TaskId) -> Vec<u8> {
     k
 }
 
-/// The last of each task's results, in the order of their first appearance. A task's
-/// result stored again (a sample chunk's kept candidates, after its raw form while it waited
-/// for an earlier chunk) is in a later record, since a record of several results is never
-/// rewritten; the one-result records of older databases come first, and were overwritten in
-/// place. The superseded forms stay until the job's results are dropped.
+/// The last of each task's results, in the order of their first appearance. A result that
+/// is replaced (a sample chunk's, merged after it waited) has a record of its own,
+/// overwritten in place; should a task's result ever be stored again in a record of several,
+/// which is never rewritten, the later record holds the later form (records of one result
+/// come first, then records of several in the order they were written).
 fn latest_of_each(results: Vec<(TaskId, Vec<u8>)>) -> Vec<(TaskId, Vec<u8>)> {
     let mut at: std::collections::BTreeMap<TaskId, usize> = std::collections::BTreeMap::new();
     let mut out: Vec<(TaskId, Vec<u8>)> = Vec::with_capacity(results.len());
@@ -412,8 +412,9 @@ pub trait Storage: Send + Sync {
     /// Every job record, and the records that do not decode (kept as they are).
     fn jobs(&self) -> Result<JobScan, StoreError>;
 
-    /// Stores the encoded result of `task` as a record of its own (the layout of databases
-    /// written before [`Storage::put_results`], still read).
+    /// Stores the encoded result of `task` as a record of its own, replacing the one there
+    /// (the layout of every result before [`Storage::put_results`]; today a sample chunk's,
+    /// whose stored form is replaced when it is merged).
     fn put_result(&self, task: &TaskId, output: &[u8]) -> Result<(), StoreError>;
 
     /// Stores the encoded results of several tasks of `job` as one record, a
