@@ -1248,26 +1248,32 @@ mod tests {
         assert_eq!((scan.results.len(), scan.unreadable.len()), (0, 1), "{scan:?}");
         let store: Store = store;
         let events = load(&store, 10).unwrap();
-        assert_eq!(events.len(), 2, "{events:?}");
-        for e in &events {
-            match e {
-                Event::RecoverFailed { record, reason } => {
-                    assert_eq!(record.id.as_str(), "bad");
-                    assert!(reason.contains("several task results cannot be read"), "{reason}");
-                }
-                Event::Recover { record, results } => {
-                    assert_eq!(record.id.as_str(), "good");
-                    assert_eq!(results.len(), 2);
-                }
-                other => panic!("{other:?}"),
-            }
-        }
+        bad_fails_and_good_resumes(&events, "several task results cannot be read", 2);
         let bad = JobId::new("bad").unwrap();
         assert_eq!(store.results_of(&bad).unwrap().unreadable.len(), 1, "replay removed the bytes");
         store.delete_results_of(&bad).unwrap();
         assert_eq!(store.results_of(&bad).unwrap(), ResultScan::default());
         let good = store.results_of(&JobId::new("good").unwrap()).unwrap();
         assert_eq!(good.results.len(), 2, "{good:?}");
+    }
+
+    /// The replay of jobs "bad" and "good": bad fails with a reason containing `why`, good
+    /// resumes with `results` results.
+    fn bad_fails_and_good_resumes(events: &[Event], why: &str, results: usize) {
+        assert_eq!(events.len(), 2, "{events:?}");
+        for e in events {
+            match e {
+                Event::RecoverFailed { record, reason } => {
+                    assert_eq!(record.id.as_str(), "bad");
+                    assert!(reason.contains(why), "{reason}");
+                }
+                Event::Recover { record, results: r } => {
+                    assert_eq!(record.id.as_str(), "good");
+                    assert_eq!(r.len(), results);
+                }
+                other => panic!("{other:?}"),
+            }
+        }
     }
 
     /// A stored result that does not decode is never dropped quietly: replay fails its job
@@ -1288,24 +1294,11 @@ mod tests {
         store.put_result(&task(&bad), &[RECORD_VERSION, 0xff, 0xff]).unwrap();
         let store: Store = store;
         let events = load(&store, 10).unwrap();
-        assert_eq!(events.len(), 2, "{events:?}");
-        for e in &events {
-            match e {
-                Event::RecoverFailed { record, reason } => {
-                    assert_eq!(record.id.as_str(), "bad");
-                    assert!(
-                        reason.contains("noop/bad/0") && reason.contains("cannot be read"),
-                        "{reason}"
-                    );
-                }
-                Event::Recover { record, results } => {
-                    assert_eq!(record.id.as_str(), "good");
-                    assert_eq!(results.len(), 1);
-                }
-                other => panic!("{other:?}"),
-            }
-        }
-        assert!(events.iter().any(|e| matches!(e, Event::RecoverFailed { .. })));
+        bad_fails_and_good_resumes(
+            &events,
+            "the stored result of task noop/bad/0 cannot be read",
+            1,
+        );
         assert_eq!(store.results_of(&bad.id).unwrap().results.len(), 1, "replay removed the bytes");
         // The engine fails it, durably, with the reason.
         let mut engine = Engine::new(EngineConfig::default(), 1);
