@@ -176,6 +176,7 @@ pub(crate) async fn mesh_blob(ctx: &Ctx, hash: MeshHash) -> Result<Vec<u8>, Refu
     // A mesh whose write is waiting is served from memory (then the store has it: the
     // commit thread drops the pending blob only after writing it).
     if let Some(b) = ctx.pending.get(&hash) {
+        tracing::debug!(mesh = %hash, "mesh served from memory: its write is waiting");
         return record_to_wire(&b).map_err(internal);
     }
     let store = ctx.store.clone();
