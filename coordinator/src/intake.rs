@@ -137,11 +137,22 @@ pub(crate) fn store_mesh(
     offer: Offer<'_>,
 ) -> Result<MeshSummary, crate::store::StoreError> {
     let (s, blob, meta) = encode_mesh(store, loaded, hash, offer)?;
-    if let Some(blob) = blob {
-        store.put_mesh(&hash, &blob)?;
-    }
-    store.put_mesh_meta(&hash, &meta)?;
+    write_mesh(store, &hash, blob.as_deref(), &meta)?;
     Ok(s)
+}
+
+/// Writes a mesh's blob record (`None`: the store holds it) and its listing facts, not
+/// flushed: now for an upload, or by the commit thread for a submission ([`MeshWrite`]).
+pub(crate) fn write_mesh(
+    store: &Store,
+    hash: &MeshHash,
+    blob: Option<&[u8]>,
+    meta: &MeshMeta,
+) -> Result<(), crate::store::StoreError> {
+    if let Some(blob) = blob {
+        store.put_mesh(hash, blob)?;
+    }
+    store.put_mesh_meta(hash, meta)
 }
 
 /// Decodes a zenoh submission payload and handles it (blocking: see [`intake`]).

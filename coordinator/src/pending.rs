@@ -71,18 +71,18 @@ impl MeshWrite {
         }
         MeshWrite { hash, blob, meta, pending: pending.clone() }
     }
-}
 
-impl MeshWrite {
     /// Writes the blob (if any) and the listing facts (not flushed).
     pub(crate) fn write(
         &self,
         store: &crate::store::Store,
     ) -> Result<(), crate::store::StoreError> {
-        if let Some(blob) = &self.blob {
-            store.put_mesh(&self.hash, blob)?;
-        }
-        store.put_mesh_meta(&self.hash, &self.meta)
+        crate::intake::write_mesh(
+            store,
+            &self.hash,
+            self.blob.as_deref().map(Vec::as_slice),
+            &self.meta,
+        )
     }
 }
 
