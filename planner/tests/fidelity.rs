@@ -1,19 +1,28 @@
 //! The `dnaas` profile's grasps against the real DNaaS service's stored grasps
 //! (`../shared/meshes/dnaas_reference/<name>/grasps`: 100 candidates each, `metric_score`
-//! -1 for a grasp in collision), reference §13.5. On all 11 objects, 3 seeds pooled,
+//! -1 for a grasp in collision), reference §13.5. On all 11 objects, 10 seeds pooled,
 //! collision-free grasps only, four checks:
 //! 1. the robust-epsilon distributions agree: two-sample Kolmogorov-Smirnov p >= 0.01;
 //! 2. the median quality is within [0.67, 1.5] x DNaaS's;
 //! 3. the collision-free fraction of the candidates is within 0.17 of DNaaS's;
-//! 4. at most 10 % of the grasps have quality exactly 0 (DNaaS: at most 8 % on every one).
+//! 4. at most 10 % of the grasps have quality exactly 0 (DNaaS: at most 8 % on every one);
 //!
-//! The table is printed (`cargo test -p planner --test fidelity -- --nocapture`). Two checks
-//! do not hold yet ([`KNOWN_GAPS`]); every other one must.
+//! and a fifth on all the candidates, the evidence for the sampler's pairing (`sample::snap`):
+//! 5. the share of gap pairs (the two ends' outward normals point at each other, as across
+//!    a slot) is within 0.15 of DNaaS's.
+//!
+//! Ten seeds, not three: DNaaS's side is one run, ours an estimate, and three seeds moved
+//! the bar clamp's median ratio from 0.60 to 0.75 between seed sets.
+//!
+//! The table is printed (`cargo test -p planner --test fidelity -- --nocapture`). One check
+//! does not hold yet ([`KNOWN_GAPS`]); every other one must.
 
 #[path = "support/shared.rs"]
 mod shared;
 
+use planner::math::{Point3, Vec3};
 use planner::mesh::{LoadOptions, load};
+use planner::object::ObjectModel;
 use planner::params::{PlanParams, Profile};
 use planner::pipeline::local::{Chunking, plan, sample_pool};
 use planner::pipeline::{PreparedMesh, prepare};
@@ -32,19 +41,65 @@ const OBJECTS: [(&str, f64); 11] = [
     ("turbine_housing", 0.05),
     ("vase", 0.05),
 ];
-const SEEDS: [u64; 3] = [1, 2, 3];
+const SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 
-/// The checks (0 KS, 1 median, 2 free fraction, 3 zeros) that do not hold yet, with what was
-/// measured: the test requires exactly these to fail, so a gap that closes must leave this
-/// list, and any other check that stops holding fails the test.
-/// - bar_clamp median: 0.66 x DNaaS's (needs 0.67); DNaaS's 22 free grasps have a median
-///   contact width of 5.2 cm where ours have 4.0 cm.
-/// - turbine_housing zeros: 13 % (needs <= 10 %): pairs about 3 mm across small features that
-///   every perturbation of the grasp centre (2.5 mm) misses; DNaaS has 13 free grasps, none 0.
-const KNOWN_GAPS: [(&str, usize); 2] = [("bar_clamp", 1), ("turbine_housing", 3)];
+/// The checks (0 KS, 1 median, 2 free fraction, 3 zeros, 4 gap pairs) that do not hold yet,
+/// with what was measured: the test requires exactly these to fail, so a gap that closes
+/// must leave this list, and any other check that stops holding fails the test.
+/// - turbine_housing zeros: 11 % (needs <= 10 %; 11 % over 30 seeds too), most of them pairs
+///   whose ends face the same way across two fins, whose jaws close on other walls. DNaaS
+///   has 13 free grasps, none 0; at our rate, 13 grasps show no 0 one time in five
+///   (0.89^13 = 0.22), so its data cannot tell the two rates apart.
+const KNOWN_GAPS: [(&str, usize); 1] = [("turbine_housing", 3)];
 
-/// DNaaS's stored candidates: the collision-free qualities and the candidate count.
-fn reference(name: &str) -> Option<(Vec<f64>, usize)> {
+/// How the outward normals at the two ends of the grasp line through `center` along `axis`
+/// meet: the surface crossings at `-t` and `+t` (the pair's two ends, symmetric about the
+/// centre) classified as a pinch (the normals point apart), a gap (at each other) or the
+/// same way; `None` when no two crossings are symmetric within 20 µm.
+fn pair_kind(object: &ObjectModel, center: &Point3, axis: &Vec3) -> Option<PairKind> {
+    let start = center - axis * 0.1;
+    let (mut t, mut hits) = (0.0, Vec::new());
+    while let Some(h) = object.cast(&(start + axis * t), axis, 0.2 - t) {
+        t += h.distance;
+        hits.push((t - 0.1, h.normal.dot(axis)));
+        t += 1e-7;
+    }
+    let mut best: Option<(f64, PairKind)> = None;
+    for &(t1, s1) in hits.iter().filter(|h| h.0 < 0.0) {
+        for &(t2, s2) in hits.iter().filter(|h| h.0 > 0.0) {
+            let err = (t1 + t2).abs();
+            if err < 2e-5 && best.is_none_or(|b| err < b.0) {
+                let kind = match (s1 < 0.0, s2 > 0.0) {
+                    (true, true) => PairKind::Pinch,
+                    (false, false) => PairKind::Gap,
+                    _ => PairKind::Same,
+                };
+                best = Some((err, kind));
+            }
+        }
+    }
+    best.map(|b| b.1)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PairKind {
+    Pinch,
+    Gap,
+    Same,
+}
+
+/// A grasp line: centre and unit axis.
+type Line = (Point3, Vec3);
+
+/// The share of gap pairs among `lines` on `object`.
+fn gap_share(object: &ObjectModel, lines: &[Line]) -> f64 {
+    let gaps = lines.iter().filter(|(c, a)| pair_kind(object, c, a) == Some(PairKind::Gap));
+    gaps.count() as f64 / lines.len().max(1) as f64
+}
+
+/// DNaaS's stored candidates: the collision-free qualities, the candidate count and every
+/// candidate's line (centre, unit axis).
+fn reference(name: &str) -> Option<(Vec<f64>, usize, Vec<Line>)> {
     let dir = shared::shared_meshes("fidelity")?;
     let path = dir.join(format!("dnaas_reference/{name}/grasps"));
     let text = std::fs::read_to_string(&path)
@@ -52,14 +107,23 @@ fn reference(name: &str) -> Option<(Vec<f64>, usize)> {
     let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
     let scores: Vec<f64> = list.iter().map(|g| g["metric_score"].as_f64().unwrap()).collect();
     let free = scores.iter().copied().filter(|&s| s >= 0.0).collect();
-    Some((free, scores.len()))
+    let xyz = |v: &serde_json::Value| [0, 1, 2].map(|i| v[i].as_f64().unwrap());
+    let lines = list
+        .iter()
+        .map(|g| {
+            let ([cx, cy, cz], [ax, ay, az]) = (xyz(&g["center"]), xyz(&g["axis"]));
+            (Point3::new(cx, cy, cz), Vec3::new(ax, ay, az).normalize())
+        })
+        .collect();
+    Some((free, scores.len(), lines))
 }
 
-/// Ours over the seeds: the grasps' qualities, the candidates sampled and the free ones.
-fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize)> {
+/// Ours over the seeds: the grasps' qualities, the candidates sampled, the free ones, and
+/// the share of gap pairs among the candidates.
+fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize, f64)> {
     let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj"))?;
     let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
-    let (mut qualities, mut candidates, mut free) = (Vec::new(), 0, 0);
+    let (mut qualities, mut lines, mut free) = (Vec::new(), Vec::new(), 0);
     for seed in SEEDS {
         // The shared files are DNaaS's processed meshes: their COM is the origin by
         // construction (see dnaas_profile_centres_the_mesh_as_dnaas_did for the vase).
@@ -71,11 +135,13 @@ fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize)> {
         };
         params.gripper.width = width;
         let set = plan(&prepared, &params, Chunking::default(), |_| {}).unwrap();
-        candidates += sample_pool(&prepared, &params, Chunking::default()).len();
+        let pool = sample_pool(&prepared, &params);
+        lines.extend(pool.iter().map(|g| (g.center, g.axis)));
         free += set.grasps.len();
         qualities.extend(set.grasps.iter().map(|g| g.quality.mean));
     }
-    Some((qualities, candidates, free))
+    let gaps = gap_share(&prepared.object, &lines);
+    Some((qualities, lines.len(), free, gaps))
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -142,15 +208,20 @@ fn dnaas_profile_grasps_match_the_real_service() {
     if shared::shared_meshes("dnaas profile fidelity").is_none() {
         return;
     }
-    println!("| object | KS p | median ours / DNaaS | free ours / DNaaS | quality 0 | checks |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| object | KS p | median ours / DNaaS | free ours / DNaaS | quality 0 | gap pairs ours / DNaaS | checks |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     let mut failed = Vec::new();
     for (name, width) in OBJECTS {
-        let (Some((theirs, total)), Some((q, candidates, free))) =
+        let (Some((theirs, total, their_lines)), Some((q, candidates, free, gaps))) =
             (reference(name), ours(name, width))
         else {
             return;
         };
+        let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj")).unwrap();
+        let object = ObjectModel::new(&load(&bytes, &LoadOptions::default()).unwrap().mesh);
+        let their_gaps = gap_share(&object.unwrap(), &their_lines);
         let (_, p) = ks(&q, &theirs);
         let ratio = median(&q) / median(&theirs);
         let (f_ours, f_theirs) =
@@ -161,10 +232,11 @@ fn dnaas_profile_grasps_match_the_real_service() {
             (0.67..=1.5).contains(&ratio),
             (f_ours - f_theirs).abs() <= 0.17,
             zeros <= 0.10,
+            (gaps - their_gaps).abs() <= 0.15,
         ];
         let marks: String = checks.iter().map(|&c| if c { 'y' } else { 'n' }).collect();
         println!(
-            "| {name} | {p:.3} | {:.5} / {:.5} = {ratio:.2} | {f_ours:.2} / {f_theirs:.2} | {:.0} % | {marks} |",
+            "| {name} | {p:.3} | {:.5} / {:.5} = {ratio:.2} | {f_ours:.2} / {f_theirs:.2} | {:.0} % | {gaps:.2} / {their_gaps:.2} | {marks} |",
             median(&q),
             median(&theirs),
             zeros * 100.0
@@ -177,7 +249,11 @@ fn dnaas_profile_grasps_match_the_real_service() {
             }
         }
     }
-    assert!(failed.is_empty(), "checks (0 KS, 1 median, 2 free, 3 zeros): {}", failed.join(", "));
+    assert!(
+        failed.is_empty(),
+        "checks (0 KS, 1 median, 2 free, 3 zeros, 4 gaps): {}",
+        failed.join(", ")
+    );
 }
 
 /// The `p` quantile of `v` (nearest rank, as `dnaas-fig5` reports it).

@@ -151,6 +151,43 @@ impl FaceBvh {
         best
     }
 
+    /// Every hit of `ray` with `min <= time_of_impact < max`, appended to `out` as
+    /// `(face, time_of_impact)` in no particular order: one traversal, where a walk of
+    /// nearest hits would descend from the root once per hit.
+    pub(crate) fn cast_all(&self, ray: &Ray, min: f32, max: f32, out: &mut Vec<(u32, f32)>) {
+        let Some(root) = self.nodes.first() else { return };
+        let inv = [1.0 / ray.dir.x, 1.0 / ray.dir.y, 1.0 / ray.dir.z];
+        let o = [ray.origin.x, ray.origin.y, ray.origin.z];
+        if !crosses(root, &o, &inv, min, max) {
+            return;
+        }
+        let mut stack = Stack::new();
+        stack.push((0, 0.0));
+        while let Some((i, _)) = stack.pop() {
+            let node = &self.nodes[i as usize];
+            if node.count > 0 {
+                let range = node.index as usize..(node.index + node.count) as usize;
+                for (k, t) in self.corners[range.clone()].iter().enumerate() {
+                    let Some((hit, _)) =
+                        local_ray_intersection_with_triangle(&t[0], &t[1], &t[2], ray)
+                    else {
+                        continue;
+                    };
+                    let toi = hit.time_of_impact;
+                    if toi >= min && toi < max {
+                        out.push((self.order[range.start + k], toi));
+                    }
+                }
+                continue;
+            }
+            for child in [i + 1, i + node.index] {
+                if crosses(&self.nodes[child as usize], &o, &inv, min, max) {
+                    stack.push((child, 0.0));
+                }
+            }
+        }
+    }
+
     /// The first face (depth first) whose own bounds pass `keep` and for which `hits` holds;
     /// a subtree is skipped when its node's bounds fail `keep` (`keep` must hold for any box
     /// that contains a box it holds for).
@@ -207,6 +244,25 @@ fn entry(n: &Node, o: &[f32; 3], inv: &[f32; 3], limit: f32) -> Option<f32> {
         }
     }
     (near <= far * (1.0 + 1e-6) && near <= limit).then_some(near)
+}
+
+/// Whether the ray meets the node's box for some `t` in `[min, max]` (within the slack
+/// [`entry`] allows).
+#[inline]
+fn crosses(n: &Node, o: &[f32; 3], inv: &[f32; 3], min: f32, max: f32) -> bool {
+    let (mut near, mut far) = (min, f32::INFINITY);
+    for k in 0..3 {
+        let t1 = (n.lo[k] - o[k]) * inv[k];
+        let t2 = (n.hi[k] - o[k]) * inv[k];
+        let (a, b) = if t1 <= t2 { (t1, t2) } else { (t2, t1) };
+        if a > near {
+            near = a;
+        }
+        if b < far {
+            far = b;
+        }
+    }
+    near <= far * (1.0 + 1e-6) && near <= max
 }
 
 /// The traversal stack: inline up to a depth no tree here reaches (63 code bits plus the
@@ -439,6 +495,43 @@ mod tests {
 
     /// The nearest hit is parry3d's `TriMesh` cast's: the same distance, bit for bit, and
     /// the same face unless another face is hit at exactly that distance.
+    #[test]
+    fn cast_all_finds_every_hit_a_pass_over_all_triangles_finds() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let meshes = [subdivide(&subdivide(&cuboid(0.03, 0.03, 0.03))), soup(&mut rng, 3000)];
+        for (m, mesh) in meshes.iter().enumerate() {
+            let verts: Vec<PPoint> = mesh.vertices.iter().map(to_parry_point).collect();
+            let bvh = FaceBvh::new(&verts, &mesh.faces);
+            let mut total = 0;
+            for k in 0..500 {
+                let o = crate::math::Point3::new(
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                    rng.random_range(-0.05..0.05),
+                );
+                let v = mesh.vertices[rng.random_range(0..mesh.vertices.len())];
+                let d = (v - o).normalize();
+                let ray = Ray::new(to_parry_point(&o), to_parry_vec(&d));
+                let (min, max) = (rng.random_range(0.0f32..0.02), rng.random_range(0.02f32..0.2));
+                let mut got = Vec::new();
+                bvh.cast_all(&ray, min, max, &mut got);
+                got.sort_by_key(|h| h.0);
+                let want: Vec<(u32, f32)> = (0..mesh.faces.len() as u32)
+                    .filter_map(|f| {
+                        let t = mesh.faces[f as usize].map(|i| verts[i as usize]);
+                        let (hit, _) =
+                            local_ray_intersection_with_triangle(&t[0], &t[1], &t[2], &ray)?;
+                        let toi = hit.time_of_impact;
+                        (toi >= min && toi < max).then_some((f, toi))
+                    })
+                    .collect();
+                assert_eq!(got, want, "mesh {m} ray {k}");
+                total += got.len();
+            }
+            assert!(total > 300, "mesh {m}: only {total} hits");
+        }
+    }
+
     #[test]
     fn casts_agree_with_parrys_trimesh() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);

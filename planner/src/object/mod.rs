@@ -51,6 +51,11 @@ impl std::fmt::Debug for ObjectModel {
     }
 }
 
+thread_local! {
+    /// [`ObjectModel::hits`]'s unsorted hits, kept between calls (one allocation per thread).
+    static RAW_HITS: std::cell::RefCell<Vec<(u32, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 impl ObjectModel {
     /// Indexes `mesh` (welded and wound outward).
     pub fn new(mesh: &Mesh) -> Result<ObjectModel, ObjectError> {
@@ -117,6 +122,38 @@ impl ObjectModel {
         Some(Hit { distance, point, face, normal: self.normals[face as usize] })
     }
 
+    /// Every surface hit of the ray `origin + t·dir`, `min <= t < max_dist` (`dir` unit),
+    /// nearest first, to `each`, from one traversal of the hierarchy (a walk of nearest hits
+    /// descends from the root once per hit, and was slower). A ray through an edge or a
+    /// vertex meets the faces there once: hits within `1e-6 max_dist` of the one before are
+    /// dropped, and of hits at one distance the lowest face is kept.
+    pub fn hits(
+        &self,
+        origin: &Point3,
+        dir: &Vec3,
+        min: f64,
+        max_dist: f64,
+        mut each: impl FnMut(Hit),
+    ) {
+        let ray = Ray::new(to_parry_point(origin), to_parry_vec(dir));
+        let same = 1e-6 * max_dist;
+        RAW_HITS.with_borrow_mut(|raw| {
+            raw.clear();
+            self.bvh.cast_all(&ray, min as f32, max_dist as f32, raw);
+            raw.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            let mut last = f64::NEG_INFINITY;
+            for &(face, toi) in raw.iter() {
+                let distance = toi as f64;
+                if distance <= last + same {
+                    continue;
+                }
+                last = distance;
+                let point = origin + dir * distance;
+                each(Hit { distance, point, face, normal: self.normals[face as usize] });
+            }
+        });
+    }
+
     /// The point of the surface at barycentric coordinates `(u, v)` of face `f`.
     pub fn surface_point(&self, f: u32, u: f64, v: f64) -> Point3 {
         let [a, b, c] = self.triangle(f).map(|p| from_parry_point(&p));
@@ -128,6 +165,23 @@ impl ObjectModel {
 mod tests {
     use super::*;
     use crate::shapes::cuboid;
+
+    #[test]
+    fn hits_are_every_crossing_once_nearest_first() {
+        // Through the middle of two faces, each split in two triangles along a diagonal the
+        // line crosses: each face is met once, the near one first.
+        let m = ObjectModel::new(&cuboid(0.02, 0.02, 0.02)).unwrap();
+        let mut hits = Vec::new();
+        m.hits(&Point3::new(-0.05, 0.0, 0.0), &Vec3::x(), 0.0, 1.0, |h| hits.push(h));
+        let got: Vec<(f64, f64)> = hits.iter().map(|h| (h.distance, h.normal.x)).collect();
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert!((got[0].0 - 0.04).abs() < 1e-6 && got[0].1 == -1.0, "{got:?}");
+        assert!((got[1].0 - 0.06).abs() < 1e-6 && got[1].1 == 1.0, "{got:?}");
+        // Within `[min, max)` only: from just past the near face, short of the far one.
+        hits.clear();
+        m.hits(&Point3::new(-0.01, 0.0, 0.0), &Vec3::x(), 1e-6, 0.019, |h| hits.push(h));
+        assert!(hits.is_empty(), "{hits:?}");
+    }
 
     #[test]
     fn ray_hits_the_box_face_with_its_outward_normal() {

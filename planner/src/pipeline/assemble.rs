@@ -8,7 +8,7 @@ use crate::robust::RobustQuality;
 
 /// Version of the planning algorithms; part of the params hash, so a cached grasp set made
 /// by an older algorithm is never served for a newer one.
-pub const ALGORITHM_VERSION: &str = "dnaas-rs/planner/2";
+pub const ALGORITHM_VERSION: &str = "dnaas-rs/planner/3";
 
 /// Hex BLAKE3 of the canonical encoding of the effective parameters (seed included).
 pub fn params_hash(params: &PlanParams) -> String {

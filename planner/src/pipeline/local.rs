@@ -1,5 +1,7 @@
-//! In-process planning: every stage on the caller's rayon pool, chunked exactly as the
-//! cluster chunks it, merged in chunk order.
+//! In-process planning: every stage on the caller's rayon pool, merged in the cluster's
+//! order, so the grasp set is the cluster's. Collision checks and robust quality are chunked
+//! as the cluster chunks them; sampling runs in small waves that end with the round or as
+//! soon as the pool is full ([`sample_pool`]).
 
 use rayon::prelude::*;
 
@@ -9,8 +11,8 @@ use crate::math::Point3;
 use crate::output::{GraspSet, Timings};
 use crate::params::PlanParams;
 use crate::pipeline::{
-    CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk, merge_sampling,
-    prepare, select_free,
+    CollideResult, PlanError, PreparedMesh, SamplingState, assemble, collide_chunk,
+    merge_sampling_chunk, prepare, select_free,
 };
 use crate::robust::{RobustContext, RobustInput, RobustQuality, robust_chunk};
 use crate::sample::SampleRound;
@@ -74,20 +76,38 @@ fn ranges(n: usize, size: usize) -> Vec<std::ops::Range<usize>> {
     (0..n.div_ceil(size)).map(|i| i * size..((i + 1) * size).min(n)).collect()
 }
 
-/// The sample stage alone: rounds of chunked sampling, each merged with coverage pruning,
-/// until the pool holds its target or the profile's rounds run out. Returns the candidate
-/// pool in sampling order (the collide stage's input). Runs on the current rayon pool.
-pub fn sample_pool(prepared: &PreparedMesh, params: &PlanParams, chunking: Chunking) -> Vec<Grasp> {
+/// Surface points per piece of a sampling wave in [`sample_pool`].
+const WAVE_PIECE: usize = 128;
+
+/// The sample stage alone: rounds of sampling, each merged in point order with coverage
+/// pruning, until the pool holds its target or the profile's rounds run out. Returns the
+/// candidate pool in sampling order (the collide stage's input). Runs on the current rayon
+/// pool.
+///
+/// A round is computed in waves, one piece of [`WAVE_PIECE`] points per thread, each wave
+/// merged as it ends; once the pool is full the rest of the round is never sampled. The
+/// merge would keep none of it, so the pool is the one the whole round gives (a round's
+/// candidates do not depend on how its points are split): on the 72,704-face endstop the
+/// pool fills within the first few hundred of the 5,000 points.
+pub fn sample_pool(prepared: &PreparedMesh, params: &PlanParams) -> Vec<Grasp> {
     let settings = params.settings();
+    let target = SamplingState::target(params, &settings);
+    let wave = rayon::current_num_threads().max(1);
     let mut state = SamplingState::default();
     while state.wants_round(params, &settings) {
         let round =
             SampleRound::new(&prepared.object, &prepared.surface, params, &settings, state.rounds);
-        let chunks: Vec<_> = ranges(settings.surface_points, chunking.points_per_chunk)
-            .into_par_iter()
-            .map(|r| round.chunk(r.start as u64..r.end as u64))
-            .collect();
-        merge_sampling(&mut state, chunks, params, &settings);
+        for pieces in ranges(settings.surface_points, WAVE_PIECE).chunks(wave) {
+            let results: Vec<_> =
+                pieces.par_iter().map(|r| round.chunk(r.start as u64..r.end as u64)).collect();
+            for candidates in results {
+                merge_sampling_chunk(&mut state, candidates, params, &settings);
+            }
+            if state.pool.len() >= target {
+                break;
+            }
+        }
+        state.end_round();
     }
     state.pool
 }
@@ -110,7 +130,7 @@ pub fn plan(
     let prep = prep?;
     on_stage(StageDone::Prepare);
 
-    let pool = sample_pool(prepared, params, chunking);
+    let pool = sample_pool(prepared, params);
     on_stage(StageDone::Sample);
 
     let gripper = GripperModel::new(&params.gripper);

@@ -309,7 +309,7 @@ fn pair_along(
 }
 
 /// How far from both ends of a line a hit must be (off the face a sample lies on).
-fn hit_skip(reach: f64) -> f64 {
+pub(crate) fn hit_skip(reach: f64) -> f64 {
     1e-6 * reach.max(1e-3)
 }
 
@@ -464,6 +464,46 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn snapped_pairs_end_on_every_wall_across_a_slot() {
+        use crate::mesh::Mesh;
+        use crate::sample::even::EvenSamples;
+        // Two 4 cm square plates 5 mm thick, one above the other with a 1 cm slot between:
+        // from the slot's lower wall the line up meets the upper plate's near face at 1 cm
+        // and its far face at 1.5 cm. Every hit is snapped, so both pairs appear: a gap pair
+        // (outward normals facing each other across the slot) and one whose normals point
+        // the same way. The farthest hit alone would only give the second.
+        let plate = cuboid(0.04, 0.04, 0.005);
+        let n = plate.vertices.len() as u32;
+        let mut mesh = Mesh { vertices: plate.vertices.clone(), faces: plate.faces.clone() };
+        mesh.vertices.extend(plate.vertices.iter().map(|v| v + Vec3::new(0.0, 0.0, 0.015)));
+        mesh.faces.extend(plate.faces.iter().map(|f| f.map(|i| i + n)));
+        let object = ObjectModel::new(&mesh).unwrap();
+        let table = SurfaceTable::new(&object);
+        let params = PlanParams { profile: Profile::Dnaas, seed: 9, ..PlanParams::default() };
+        let settings = params.settings();
+        let samples = EvenSamples::draw(&object, &table, 9, 0, settings.surface_points);
+        let c =
+            sample_chunk(&object, &table, &params, &settings, 0, 0..samples.points.len() as u64);
+        let vertical: Vec<&Grasp> =
+            c.iter().map(|k| &k.grasp).filter(|g| g.axis.z.abs() > 0.98).collect();
+        let facing = |g: &Grasp| (g.normals[0].dot(&g.axis) > 0.0, g.normals[1].dot(&g.axis) > 0.0);
+        let (mut gap, mut same) = (0, 0);
+        for g in &vertical {
+            let w = g.contact_width();
+            match facing(g) {
+                // Normals pointing at each other: across the 1 cm slot.
+                (true, false) => {
+                    assert!((w - 0.01).abs() < 0.003, "gap pair {w} m across");
+                    gap += 1;
+                }
+                (true, true) | (false, false) => same += 1,
+                (false, true) => {}
+            }
+        }
+        assert!(gap > 20 && same > 20, "{gap} gap and {same} same-way pairs of {}", vertical.len());
     }
 
     #[test]
