@@ -8,6 +8,14 @@
 //! kept candidates, which a replay re-merges to the same pool, so a job stores about its
 //! pool rather than every candidate sampled. The store is the engine's business, not this
 //! file's.
+//!
+//! A round ends as soon as its merged chunks fill the pool, as `plan --local`'s does: the
+//! merge would keep nothing of the later chunks, so they are retired ([`Accepted::retired`])
+//! and never waited for (a retired chunk's result, live or replayed, is not applied). So
+//! that few are computed in vain, a round's chunks are handed out as a window ahead of the
+//! merged ones: one at first, twice as many after each chunk merged without filling the
+//! pool (the first chunk fills it on most meshes). The window depends only on how many
+//! chunks are merged, so a replay hands out the same chunks.
 
 use std::collections::BTreeMap;
 
@@ -44,6 +52,10 @@ pub(crate) struct Pipeline {
     /// The next chunk of the current round to merge (all before it are merged).
     round_next: u32,
     round_total: u32,
+    /// Chunks of the current round handed out so far (`round_next..round_issued` pending).
+    round_issued: u32,
+    /// How many chunks may be handed out ahead of `round_next`.
+    round_window: u32,
     collide_items: Vec<Vec<(u32, Grasp)>>,
     collide_results: BTreeMap<u32, Vec<CollideResult>>,
     robust_inputs: Vec<Vec<RobustInput>>,
@@ -67,6 +79,8 @@ pub(crate) struct Accepted {
     /// order to write them: a non-sample result as it is, a sample chunk merged now as its
     /// kept candidates, a sample chunk that must wait for a predecessor raw.
     pub(crate) persist: Vec<Stored>,
+    /// Tasks no longer needed: the rest of a sampling round once the pool is full.
+    pub(crate) retired: Vec<(TaskStage, u32)>,
 }
 
 /// What the job needs next after a result.
@@ -91,6 +105,8 @@ impl Pipeline {
             round_chunks: BTreeMap::new(),
             round_next: 0,
             round_total: 0,
+            round_issued: 0,
+            round_window: 1,
             collide_items: Vec::new(),
             collide_results: BTreeMap::new(),
             robust_inputs: Vec::new(),
@@ -147,19 +163,21 @@ impl Pipeline {
             TaskOutput::Sample(_) => None,
             other => Some((stage, chunk, other.clone())),
         };
-        let (next, mut persist) = self.apply(stage, chunk, spec, output)?;
+        let mut retired = Vec::new();
+        let (next, mut persist) = self.apply(stage, chunk, spec, output, &mut retired)?;
         persist.extend(itself);
-        Ok(Accepted { next, persist })
+        Ok(Accepted { next, persist, retired })
     }
 
     /// Applies a result: what follows, and the stored forms of sample chunks (`accept`
-    /// adds that of any other result, itself).
+    /// adds that of any other result, itself); tasks it makes unneeded go to `retired`.
     fn apply(
         &mut self,
         stage: TaskStage,
         chunk: u32,
         spec: &TaskSpec,
         output: TaskOutput,
+        retired: &mut Vec<(TaskStage, u32)>,
     ) -> Result<(Next, Vec<Stored>), BadOutput> {
         let JobKind::Plan { mesh, params, .. } = &self.kind else {
             return match output {
@@ -197,8 +215,12 @@ impl Pipeline {
                 }
                 self.round_chunks.insert(chunk, cands);
                 let kept = self.merge_ready(round, &params, &settings);
+                let full = self.sampling.pool.len() >= SamplingState::target(&params, &settings);
+                if self.round_next < self.round_total && !full {
+                    return Ok((self.widen_round(round, kept.len() as u32), kept));
+                }
                 if self.round_next < self.round_total {
-                    return Ok((Next::Wait, kept));
+                    retired.extend(self.retire_round(round));
                 }
                 self.sampling.end_round();
                 if self.sampling.wants_round(&params, &settings) {
@@ -293,18 +315,61 @@ impl Pipeline {
         stored
     }
 
+    /// Ends the current round before its last chunk (the pool is full): returns the chunks
+    /// handed out but not merged, which nothing needs now, and takes every chunk not merged
+    /// out of the progress.
+    fn retire_round(&mut self, round: u32) -> Vec<(TaskStage, u32)> {
+        let rest = (self.round_next..self.round_issued).map(|c| (TaskStage::Sample(round), c));
+        let rest: Vec<(TaskStage, u32)> = rest.collect();
+        let early = self.round_chunks.len() as u32;
+        let unmerged = self.round_total - self.round_next;
+        self.round_chunks.clear();
+        self.round_next = self.round_total;
+        if let Some(e) = self.progress.get_mut(&Stage::Sample) {
+            // Chunks that arrived early were counted done; neither they nor the rest count now.
+            e.0 = e.0.saturating_sub(early);
+            e.1 = e.1.saturating_sub(unmerged);
+        }
+        rest
+    }
+
+    /// Starts sampling round `round`: its first window of chunks (the progress counts them
+    /// all).
     fn sample_round(&mut self, round: u32) -> Vec<(TaskStage, u32, TaskSpec)> {
+        let JobKind::Plan { params, .. } = &self.kind else { return Vec::new() };
+        let n = params.settings().surface_points as u64;
+        let size = self.chunking.points_per_chunk.max(1) as u64;
+        self.round_total = n.div_ceil(size) as u32;
+        self.round_next = 0;
+        self.round_issued = 0;
+        self.round_window = 1;
+        self.round_chunks.clear();
+        let e = self.progress.entry(Stage::Sample).or_insert((0, 0));
+        e.1 += self.round_total;
+        self.issue_chunks(round)
+    }
+
+    /// After `merged` more chunks of `round` merged without filling the pool: the window
+    /// doubles per chunk, and the chunks it now reaches are handed out.
+    fn widen_round(&mut self, round: u32, merged: u32) -> Next {
+        for _ in 0..merged {
+            self.round_window = self.round_window.saturating_mul(2);
+        }
+        let tasks = self.issue_chunks(round);
+        if tasks.is_empty() { Next::Wait } else { Next::Tasks(tasks) }
+    }
+
+    /// The chunks of `round` within the window and not handed out yet.
+    fn issue_chunks(&mut self, round: u32) -> Vec<(TaskStage, u32, TaskSpec)> {
         let JobKind::Plan { mesh, params, .. } = &self.kind else { return Vec::new() };
         let n = params.settings().surface_points as u64;
         let size = self.chunking.points_per_chunk.max(1) as u64;
-        let chunks = n.div_ceil(size);
-        self.round_total = chunks as u32;
-        self.round_next = 0;
-        self.round_chunks.clear();
-        let e = self.progress.entry(Stage::Sample).or_insert((0, 0));
-        e.1 += chunks as u32;
-        (0..chunks)
+        let upto = self.round_next.saturating_add(self.round_window).min(self.round_total);
+        let first = self.round_issued;
+        self.round_issued = upto.max(first);
+        (first..upto)
             .map(|c| {
+                let c = c as u64;
                 let spec = TaskSpec::Sample {
                     mesh: mesh.hash,
                     params: params.clone(),

@@ -738,6 +738,14 @@ impl Engine {
         job.stage_done.insert(Stage::of(task.stage), now);
         let progress = job.pipeline.progress();
         self.unlease(task, TaskState::Done);
+        // Retired tasks are done without a result: never leased again (the ready queue skips
+        // them), a late result of a leased one is stale, a stored one is not replayed.
+        for (stage, chunk) in accepted.retired {
+            let t = TaskId { job: task.job.clone(), stage, chunk };
+            if self.task(&t).is_some_and(|e| e.state != TaskState::Done) {
+                self.unlease(&t, TaskState::Done);
+            }
+        }
         for (stage, chunk, output) in accepted.persist {
             let task = TaskId { job: task.job.clone(), stage, chunk };
             self.out.push(Command::PersistResult { task, output });

@@ -26,6 +26,11 @@ fn params() -> PlanParams {
     PlanParams { grasps: 12, seed: 3, ..PlanParams::default() }
 }
 
+/// A pool that takes several sample chunks to fill, so that chunks are in flight together.
+fn wide() -> PlanParams {
+    PlanParams { grasps: 400, ..params() }
+}
+
 fn record(id: &str, mesh: &PreparedMesh, params: &PlanParams) -> JobRecord {
     JobRecord {
         id: JobId::new(id).unwrap(),
@@ -121,6 +126,13 @@ fn compute(mesh: &PreparedMesh, lease: &Lease) -> TaskOutcome {
     TaskOutcome::Done(worker::compute::compute(&lease.spec, Some(mesh)).unwrap())
 }
 
+/// A result is accepted, unless it is of a sample chunk retired while it was leased (its
+/// round ended when earlier chunks filled the pool): that one is stale.
+fn accepted_or_retired(ack: ResultAck, lease: &Lease) {
+    let retired = ack == ResultAck::Stale && matches!(lease.task.stage, TaskStage::Sample(_));
+    assert!(ack == ResultAck::Accepted || retired, "{ack:?} for {:?}", lease.task);
+}
+
 fn drive(h: &mut Harness, mesh: &PreparedMesh, worker: &str) {
     for _ in 0..10_000 {
         let leases = h.claim(worker, 3);
@@ -128,7 +140,7 @@ fn drive(h: &mut Harness, mesh: &PreparedMesh, worker: &str) {
             return;
         }
         for l in &leases {
-            assert_eq!(h.complete(worker, l, compute(mesh, l)), ResultAck::Accepted);
+            accepted_or_retired(h.complete(worker, l, compute(mesh, l)), l);
         }
     }
     panic!("job did not converge");
@@ -693,7 +705,7 @@ fn drive_shuffled(
             if n == limit {
                 return n;
             }
-            assert_eq!(h.complete("w", l, outputs.get(mesh, l)), ResultAck::Accepted);
+            accepted_or_retired(h.complete("w", l, outputs.get(mesh, l)), l);
             n += 1;
         }
     }
@@ -741,9 +753,10 @@ fn every_result_of_a_job_is_persisted_before_its_grasp_set() {
 #[test]
 fn sample_chunks_out_of_order_give_the_local_plan() {
     let m = mesh();
-    let p = params();
+    let p = wide();
     let want = without_timings(local(&m, &p));
     let mut outputs = Outputs::default();
+    let mut waited = 0;
     for seed in [1, 2, 3] {
         let mut h = Harness::new(1);
         h.engine.cfg.chunking = fine();
@@ -751,16 +764,96 @@ fn sample_chunks_out_of_order_give_the_local_plan() {
         drive_shuffled(&mut h, &m, &mut outputs, seed, usize::MAX);
         let set = h.finished_set().expect("no grasp set");
         assert_eq!(without_timings(set), want, "seed {seed}");
-        // Some chunk waited (stored raw, then overwritten by its kept candidates).
+        // A chunk waited when it was stored raw, then overwritten by its kept candidates
+        // (a waiting chunk may instead be retired, when earlier ones fill the pool).
         let results = h.commands.iter().filter(|c| matches!(c, Command::PersistResult { .. }));
-        assert!(results.count() > peak_stored(&h.commands).len(), "seed {seed}: none waited");
+        waited += usize::from(results.count() > peak_stored(&h.commands).len());
     }
+    assert!(waited > 0, "no chunk waited for a predecessor and was merged");
+}
+
+#[test]
+fn a_round_ends_when_its_chunks_fill_the_pool() {
+    let m = mesh();
+    // The first chunk alone fills the 12-grasp pool of the box: the round ends, and no other
+    // chunk of it is ever handed out.
+    let p = params();
+    let mut h = Harness::new(1);
+    h.engine.cfg.chunking = fine();
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    let sample = |l: &Lease| matches!(l.task.stage, TaskStage::Sample(_));
+    let leases = h.claim("w", 64);
+    assert_eq!(leases.iter().filter(|l| sample(l)).count(), 1, "the first window is one chunk");
+    for l in &leases {
+        assert_eq!(h.complete("w", l, compute(&m, l)), ResultAck::Accepted);
+    }
+    let status = match h.send(|token| Event::Status { token, job: JobId::new("j").unwrap() }).pop()
+    {
+        Some(Reply::Status(StatusReply::Status(s))) => s,
+        other => panic!("unexpected {other:?}"),
+    };
+    let progress = status.progress.iter().find(|s| s.stage == "sample").expect("sample stage");
+    assert_eq!((progress.done, progress.total), (1, 1), "{progress:?}");
+    assert!(!h.claim("w", 64).iter().any(sample), "a chunk handed out after the pool filled");
+
+    // A larger pool takes several chunks; the window grows as they merge, and a chunk in
+    // flight when the pool fills is retired: its result is stale, the set the local one.
+    // The pool is made to fill exactly with the second chunk, which the window hands out
+    // with the third.
+    let sizes = {
+        let p = PlanParams { grasps: planner::params::MAX_GRASPS, ..params() };
+        let settings = p.settings();
+        let mut state = planner::pipeline::SamplingState::default();
+        let size = fine().points_per_chunk as u64;
+        (0..2)
+            .map(|c| {
+                let range = c * size..(c + 1) * size;
+                let chunk =
+                    planner::sample::sample_chunk(&m.object, &m.surface, &p, &settings, 0, range);
+                planner::pipeline::merge_sampling_chunk(&mut state, chunk, &p, &settings);
+                state.pool.len()
+            })
+            .collect::<Vec<_>>()
+    };
+    // The pool's target is the grasp count times the profile's candidate multiplier.
+    let per_grasp = params().settings().candidate_multiplier.max(1);
+    let p = PlanParams { grasps: sizes[1] / per_grasp, ..params() };
+    let target = planner::pipeline::SamplingState::target(&p, &p.settings());
+    assert!(sizes[0] < target && target <= sizes[1], "{sizes:?}, target {target}");
+    let want = without_timings(local(&m, &p));
+    let mut h = Harness::new(1);
+    h.engine.cfg.chunking = fine();
+    h.send(|token| Event::Submit { token, record: record("j", &m, &p) });
+    let mut stale = Vec::new();
+    loop {
+        let mut leases = h.claim("w", 64);
+        if leases.is_empty() {
+            break;
+        }
+        leases.sort_by_key(|l| (l.task.stage, l.task.chunk));
+        for l in &leases {
+            let ack = h.complete("w", l, compute(&m, l));
+            if ack == ResultAck::Stale {
+                stale.push(l.task.clone());
+            }
+            accepted_or_retired(ack, l);
+        }
+    }
+    let chunk2: Vec<(TaskStage, u32)> = stale.iter().map(|t| (t.stage, t.chunk)).collect();
+    assert_eq!(chunk2, [(TaskStage::Sample(0), 2)], "retired: {stale:?}");
+    assert_eq!(without_timings(h.finished_set().expect("no grasp set")), want);
 }
 
 #[test]
 fn a_restart_after_any_result_replays_the_compact_results_to_the_local_plan() {
+    for p in [params(), wide()] {
+        restart_after_any_result(&p);
+    }
+}
+
+fn restart_after_any_result(p: &PlanParams) {
     let m = mesh();
-    let p = params();
+    let p = p.clone();
     let want = without_timings(local(&m, &p));
     let mut outputs = Outputs::default();
     let total = {
