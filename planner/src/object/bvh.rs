@@ -110,15 +110,7 @@ impl FaceBvh {
             }
             let node = &self.nodes[i as usize];
             if node.count > 0 {
-                let range = node.index as usize..(node.index + node.count) as usize;
-                for (k, t) in self.corners[range.clone()].iter().enumerate() {
-                    let Some((hit, _)) =
-                        local_ray_intersection_with_triangle(&t[0], &t[1], &t[2], ray)
-                    else {
-                        continue;
-                    };
-                    let toi = hit.time_of_impact;
-                    let face = self.order[range.start + k];
+                self.leaf_hits(node, ray, |face, toi| {
                     let better = match best {
                         None => toi < max,
                         Some((bf, bt)) => toi < bt || (toi == bt && face < bf),
@@ -127,7 +119,7 @@ impl FaceBvh {
                         best = Some((face, toi));
                         limit = toi;
                     }
-                }
+                });
                 continue;
             }
             let (a, b) = (i + 1, i + node.index);
@@ -166,24 +158,28 @@ impl FaceBvh {
         while let Some((i, _)) = stack.pop() {
             let node = &self.nodes[i as usize];
             if node.count > 0 {
-                let range = node.index as usize..(node.index + node.count) as usize;
-                for (k, t) in self.corners[range.clone()].iter().enumerate() {
-                    let Some((hit, _)) =
-                        local_ray_intersection_with_triangle(&t[0], &t[1], &t[2], ray)
-                    else {
-                        continue;
-                    };
-                    let toi = hit.time_of_impact;
+                self.leaf_hits(node, ray, |face, toi| {
                     if toi >= min && toi < max {
-                        out.push((self.order[range.start + k], toi));
+                        out.push((face, toi));
                     }
-                }
+                });
                 continue;
             }
             for child in [i + 1, i + node.index] {
                 if crosses(&self.nodes[child as usize], &o, &inv, min, max) {
                     stack.push((child, 0.0));
                 }
+            }
+        }
+    }
+
+    /// Calls `each(face, time_of_impact)` for every triangle of the leaf `node` the ray meets.
+    #[inline]
+    fn leaf_hits(&self, node: &Node, ray: &Ray, mut each: impl FnMut(u32, f32)) {
+        let range = node.index as usize..(node.index + node.count) as usize;
+        for (k, t) in self.corners[range.clone()].iter().enumerate() {
+            if let Some((hit, _)) = local_ray_intersection_with_triangle(&t[0], &t[1], &t[2], ray) {
+                each(self.order[range.start + k], hit.time_of_impact);
             }
         }
     }
@@ -229,12 +225,18 @@ impl FaceBvh {
 /// `t >= 0`, if it does so no later than `limit`; the test errs towards entering.
 #[inline]
 fn entry(n: &Node, o: &[f32; 3], inv: &[f32; 3], limit: f32) -> Option<f32> {
-    let mut near = 0.0f32;
-    let mut far = f32::INFINITY;
+    let (near, far) = span(n, o, inv, 0.0);
+    (near <= far * (1.0 + 1e-6) && near <= limit).then_some(near)
+}
+
+/// The ray's parameters `[near, far]` inside the node's box, `near` at least `from`. A NaN
+/// (the ray parallel to a slab, starting on its plane) leaves that axis open.
+#[inline]
+fn span(n: &Node, o: &[f32; 3], inv: &[f32; 3], from: f32) -> (f32, f32) {
+    let (mut near, mut far) = (from, f32::INFINITY);
     for k in 0..3 {
         let t1 = (n.lo[k] - o[k]) * inv[k];
         let t2 = (n.hi[k] - o[k]) * inv[k];
-        // A NaN (the ray parallel to the slab, starting on its plane) leaves the axis open.
         let (a, b) = if t1 <= t2 { (t1, t2) } else { (t2, t1) };
         if a > near {
             near = a;
@@ -243,25 +245,14 @@ fn entry(n: &Node, o: &[f32; 3], inv: &[f32; 3], limit: f32) -> Option<f32> {
             far = b;
         }
     }
-    (near <= far * (1.0 + 1e-6) && near <= limit).then_some(near)
+    (near, far)
 }
 
 /// Whether the ray meets the node's box for some `t` in `[min, max]` (within the slack
 /// [`entry`] allows).
 #[inline]
 fn crosses(n: &Node, o: &[f32; 3], inv: &[f32; 3], min: f32, max: f32) -> bool {
-    let (mut near, mut far) = (min, f32::INFINITY);
-    for k in 0..3 {
-        let t1 = (n.lo[k] - o[k]) * inv[k];
-        let t2 = (n.hi[k] - o[k]) * inv[k];
-        let (a, b) = if t1 <= t2 { (t1, t2) } else { (t2, t1) };
-        if a > near {
-            near = a;
-        }
-        if b < far {
-            far = b;
-        }
-    }
+    let (near, far) = span(n, o, inv, min);
     near <= far * (1.0 + 1e-6) && near <= max
 }
 
