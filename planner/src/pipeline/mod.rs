@@ -2,7 +2,8 @@
 //!
 //! - [`prepare`]: one task per request: mass properties, hull, stable poses.
 //! - sampling: [`crate::sample::sample_chunk`] over ranges of surface points, merged in
-//!   point order by [`merge_sampling`] (or chunk by chunk, [`merge_sampling_chunk`]).
+//!   point order by [`merge_sampling`] (or chunk by chunk, [`merge_sampling_chunk`]); a
+//!   round's later points are not sampled once the pool is full.
 //! - [`collide_chunk`]: gripper collision and crane grasps for a list of grasps.
 //! - [`crate::robust::robust_chunk`]: Monte-Carlo quality for a list of grasps.
 //! - [`assemble`]: rank, attach crane lists, build the [`crate::output::GraspSet`].
