@@ -57,13 +57,10 @@ const KNOWN_GAPS: [(&str, usize); 1] = [("turbine_housing", 3)];
 /// centre) classified as a pinch (the normals point apart), a gap (at each other) or the
 /// same way; `None` when no two crossings are symmetric within 20 µm.
 fn pair_kind(object: &ObjectModel, center: &Point3, axis: &Vec3) -> Option<PairKind> {
-    let start = center - axis * 0.1;
-    let (mut t, mut hits) = (0.0, Vec::new());
-    while let Some(h) = object.cast(&(start + axis * t), axis, 0.2 - t) {
-        t += h.distance;
-        hits.push((t - 0.1, h.normal.dot(axis)));
-        t += 1e-7;
-    }
+    let mut hits = Vec::new();
+    object.hits(&(center - axis * 0.1), axis, 0.0, 0.2, |h| {
+        hits.push((h.distance - 0.1, h.normal.dot(axis)));
+    });
     let mut best: Option<(f64, PairKind)> = None;
     for &(t1, s1) in hits.iter().filter(|h| h.0 < 0.0) {
         for &(t2, s2) in hits.iter().filter(|h| h.0 > 0.0) {
@@ -119,8 +116,13 @@ fn reference(name: &str) -> Option<(Vec<f64>, usize, Vec<Line>)> {
 }
 
 /// Ours over the seeds: the grasps' qualities, the candidates sampled, the free ones, and
-/// the share of gap pairs among the candidates.
-fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize, f64)> {
+/// the share of gap pairs among the candidates and among `their_lines` (DNaaS's, classified
+/// on the same mesh).
+fn ours(
+    name: &str,
+    width: f64,
+    their_lines: &[Line],
+) -> Option<(Vec<f64>, usize, usize, [f64; 2])> {
     let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj"))?;
     let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
     let (mut qualities, mut lines, mut free) = (Vec::new(), Vec::new(), 0);
@@ -140,7 +142,7 @@ fn ours(name: &str, width: f64) -> Option<(Vec<f64>, usize, usize, f64)> {
         free += set.grasps.len();
         qualities.extend(set.grasps.iter().map(|g| g.quality.mean));
     }
-    let gaps = gap_share(&prepared.object, &lines);
+    let gaps = [gap_share(&prepared.object, &lines), gap_share(&prepared.object, their_lines)];
     Some((qualities, lines.len(), free, gaps))
 }
 
@@ -214,14 +216,11 @@ fn dnaas_profile_grasps_match_the_real_service() {
     println!("|---|---|---|---|---|---|---|");
     let mut failed = Vec::new();
     for (name, width) in OBJECTS {
-        let (Some((theirs, total, their_lines)), Some((q, candidates, free, gaps))) =
-            (reference(name), ours(name, width))
+        let Some((theirs, total, their_lines)) = reference(name) else { return };
+        let Some((q, candidates, free, [gaps, their_gaps])) = ours(name, width, &their_lines)
         else {
             return;
         };
-        let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj")).unwrap();
-        let object = ObjectModel::new(&load(&bytes, &LoadOptions::default()).unwrap().mesh);
-        let their_gaps = gap_share(&object.unwrap(), &their_lines);
         let (_, p) = ks(&q, &theirs);
         let ratio = median(&q) / median(&theirs);
         let (f_ours, f_theirs) =
