@@ -81,11 +81,34 @@ pub fn record_to_wire(record: &[u8]) -> Result<Vec<u8>, CodecError> {
 }
 
 fn encode_as<T: Serialize>(version: u8, msg: &T) -> Vec<u8> {
-    let mut out = vec![version];
+    let mut out = Out(vec![version]);
     // ok: serialising plain data types into a Vec cannot fail (no maps with non-string keys,
     // no custom serialisers that error).
-    bincode::serde::encode_into_std_write(msg, &mut out, config()).expect("plain data encodes");
-    out
+    bincode::serde::encode_into_writer(msg, &mut out, config()).expect("plain data encodes");
+    out.0
+}
+
+/// A write at least this large that does not fit gets room for itself and an eighth more,
+/// not a doubling of the buffer.
+const LARGE_WRITE: usize = 64 << 10;
+
+/// The encoder's buffer. A large write (a mesh file's bytes in a submission, a stored
+/// mesh) would double a `Vec` to twice what the message needs and copy it again at the next
+/// small write after it; here it is given room for itself and an eighth more in one step, so
+/// a message of one large payload is allocated and copied about once.
+struct Out(Vec<u8>);
+
+impl bincode::enc::write::Writer for &mut Out {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) -> Result<(), bincode::error::EncodeError> {
+        let v = &mut self.0;
+        if bytes.len() >= LARGE_WRITE && v.capacity() - v.len() < bytes.len() {
+            let need = v.len() + bytes.len();
+            v.reserve_exact(need + need / 8 - v.len());
+        }
+        v.extend_from_slice(bytes);
+        Ok(())
+    }
 }
 
 fn decode_as<T: DeserializeOwned>(expected: u8, bytes: &[u8]) -> Result<T, CodecError> {
@@ -99,4 +122,30 @@ fn decode_as<T: DeserializeOwned>(expected: u8, bytes: &[u8]) -> Result<T, Codec
         return Err(CodecError::Trailing(body.len() - used));
     }
     Ok(msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    struct Upload {
+        #[serde(with = "crate::bytes")]
+        data: Vec<u8>,
+        tail: Vec<u32>,
+    }
+
+    /// A large payload followed by small fields is one allocation of about its size (no
+    /// doubling past it), and the message decodes to what was encoded.
+    #[test]
+    fn a_large_payload_is_not_doubled() {
+        let msg = Upload { data: vec![7; 3 << 20], tail: (0..100).collect() };
+        let mut out = Out(vec![FORMAT_VERSION]);
+        bincode::serde::encode_into_writer(&msg, &mut out, config()).expect("encodes");
+        let len = out.0.len();
+        assert!(len > 3 << 20);
+        assert!(out.0.capacity() <= len + len / 8 + 1, "{} for {len}", out.0.capacity());
+        assert_eq!(out.0, encode(&msg));
+        assert_eq!(decode::<Upload>(&out.0), Ok(msg));
+    }
 }
