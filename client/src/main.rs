@@ -5,6 +5,12 @@
 //! 2 usage or connection error. Results go to stdout (or `--out`, `--out-dir`); progress,
 //! logs and errors go to stderr.
 
+/// mimalloc, not the system allocator: a one-shot process that loads a mesh gets its large
+/// buffers as transparent huge pages and reuses what it frees, where the system allocator
+/// faults in fresh 4 KiB pages for each of them (ARCHITECTURE.md, "Memory").
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 mod batch;
 mod cli;
 mod cluster;
