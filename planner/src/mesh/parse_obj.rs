@@ -115,18 +115,27 @@ struct Reading {
     relative: Option<Vec<usize>>,
 }
 
-/// Files at least this large are read in parallel chunks.
-const PARALLEL_BYTES: usize = 1 << 20;
+/// Files at least this large are read in parallel chunks (of at least half this).
+const PARALLEL_BYTES: usize = 256 << 10;
+
+/// Chunks per thread of a parallel reading. A file usually holds its vertex lines first and
+/// its faces after them, and a vertex line costs several times a face line per byte: with
+/// one chunk per thread, the thread given the vertices works while the other waits (on the
+/// 72,704-face endstop, 5.6-7.2 ms for two threads against 7.4-7.7 ms for one). Smaller
+/// chunks are shared out as threads come free.
+const CHUNKS_PER_THREAD: usize = 8;
 
 /// Parses an OBJ file (already checked to be text: [`as_text`](super::text::as_text)),
 /// scaling coordinates by `scale` (to metres) under `limits`.
 ///
-/// A large file is cut at line ends into one chunk per thread, read in parallel and joined
-/// in file order; a chunk that meets anything it cannot judge alone (an error, a count
+/// A large file is cut at line ends into chunks, several per thread ([`CHUNKS_PER_THREAD`]),
+/// read in parallel and joined in file order; a chunk that meets anything it cannot judge alone (an error, a count
 /// limit, a relative index into an earlier chunk) sends the whole file to the serial
 /// reading, so every result and every error is exactly the serial reading's.
 pub(crate) fn parse_obj(text: &str, scale: f64, limits: Limits) -> Result<RawMesh, MeshError> {
-    parse_obj_in(text, scale, limits, rayon::current_num_threads(), PARALLEL_BYTES)
+    let threads = rayon::current_num_threads();
+    let parts = if threads > 1 { threads * CHUNKS_PER_THREAD } else { 1 };
+    parse_obj_in(text, scale, limits, parts, PARALLEL_BYTES)
 }
 
 /// [`parse_obj`] in at most `parts` chunks, for a file of at least `min_bytes`.
@@ -200,15 +209,19 @@ fn parse_chunks(
 ) -> Option<RawMesh> {
     use rayon::prelude::*;
     let last = chunks.len() - 1;
-    let readings: Vec<Result<Reading, Stop>> = chunks
+    let readings: Vec<Reading> = chunks
         .par_iter()
         .enumerate()
         .map(|(k, r)| read(&text[r.clone()], k == last, scale, limits, true, true))
-        .collect();
+        .collect::<Result<_, _>>()
+        .ok()?;
+    // Room for every chunk's records in the first chunk's, so that joining moves each
+    // record once.
+    let vertices = readings.iter().map(|r| r.b.vertex_count()).sum();
+    let triangles = readings.iter().map(|r| r.b.triangle_count()).sum();
     let mut all: Option<Reading> = None;
     let mut lines_before = 0usize;
-    for reading in readings {
-        let mut r = reading.ok()?;
+    for mut r in readings {
         // A chunk other than the last ends with a line feed, which it does not split on:
         // it read as many lines as it holds line feeds.
         let lines = r.lines;
@@ -222,7 +235,10 @@ fn parse_chunks(
         }
         lines_before += lines;
         all = Some(match all {
-            None => r,
+            None => {
+                r.b.reserve(vertices, triangles);
+                r
+            }
             Some(mut acc) => {
                 acc.join(r)?;
                 acc

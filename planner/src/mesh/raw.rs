@@ -46,6 +46,13 @@ impl RawBuilder {
         RawBuilder { scale, limits, raw }
     }
 
+    /// Room for `vertices` and `triangles` in all (those so far included) before any move.
+    pub(crate) fn reserve(&mut self, vertices: usize, triangles: usize) {
+        let raw = &mut self.raw;
+        raw.positions.reserve(vertices.saturating_sub(raw.positions.len()));
+        raw.triangles.reserve(triangles.saturating_sub(raw.triangles.len()));
+    }
+
     /// Vertex records so far.
     pub(crate) fn vertex_count(&self) -> usize {
         self.raw.positions.len()
