@@ -9,12 +9,6 @@
 //!
 //! `--request` profiles whole requests instead (see `bench/request.rs`).
 
-/// mimalloc, not the system allocator: a one-shot process that loads a mesh gets its large
-/// buffers as transparent huge pages and reuses what it frees, where the system allocator
-/// faults in fresh 4 KiB pages for each of them (ARCHITECTURE.md, "Memory").
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 #[path = "bench/request.rs"]
 mod request;
 

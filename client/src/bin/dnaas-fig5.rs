@@ -6,12 +6,6 @@
 //! The wider the opening, the more of the bottle's body fits between the jaws: the
 //! distribution shifts right (`planner/tests/fidelity.rs` asserts it).
 
-/// mimalloc, not the system allocator: a one-shot process that loads a mesh gets its large
-/// buffers as transparent huge pages and reuses what it frees, where the system allocator
-/// faults in fresh 4 KiB pages for each of them (ARCHITECTURE.md, "Memory").
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 use std::io::Write;
 use std::path::PathBuf;
 
