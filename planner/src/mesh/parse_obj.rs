@@ -118,20 +118,21 @@ struct Reading {
 /// Files at least this large are read in parallel chunks (of at least half this).
 const PARALLEL_BYTES: usize = 256 << 10;
 
-/// Chunks per thread of a parallel reading. A file usually holds its vertex lines first and
-/// its faces after them, and a vertex line costs several times a face line per byte: with
-/// one chunk per thread, the thread given the vertices works while the other waits (on the
-/// 72,704-face endstop, 5.6-7.2 ms for two threads against 7.4-7.7 ms for one). Smaller
-/// chunks are shared out as threads come free.
+/// Chunks per thread of a parallel reading, shared out as threads come free. A file usually
+/// holds its vertex lines first and its faces after them, and a vertex line costs several
+/// times a face line per byte, so equal halves are not equal work. Measured on the
+/// 72,704-face endstop under mimalloc (as `dnaas` runs): two threads read it in 5.6-7.2 ms
+/// with one chunk each and in 4.8-5.2 ms with eight, one thread in 7.3-7.7 ms.
 const CHUNKS_PER_THREAD: usize = 8;
 
 /// Parses an OBJ file (already checked to be text: [`as_text`](super::text::as_text)),
 /// scaling coordinates by `scale` (to metres) under `limits`.
 ///
 /// A large file is cut at line ends into chunks, several per thread ([`CHUNKS_PER_THREAD`]),
-/// read in parallel and joined in file order; a chunk that meets anything it cannot judge alone (an error, a count
-/// limit, a relative index into an earlier chunk) sends the whole file to the serial
-/// reading, so every result and every error is exactly the serial reading's.
+/// read in parallel and joined in file order; a chunk that meets anything it cannot judge
+/// alone (an error, a count limit, a relative index into an earlier chunk) sends the whole
+/// file to the serial reading, so every result and every error is exactly the serial
+/// reading's.
 pub(crate) fn parse_obj(text: &str, scale: f64, limits: Limits) -> Result<RawMesh, MeshError> {
     let threads = rayon::current_num_threads();
     let parts = if threads > 1 { threads * CHUNKS_PER_THREAD } else { 1 };
