@@ -188,11 +188,11 @@ pub enum LoadStep {
     Degenerate,
     /// Edge counts and manifold face pairs.
     Topology,
-    /// Consistent, outward winding.
+    /// Consistent, outward winding (and, beside it, connected components counted).
     Orient,
     /// Vertices renumbered by first use.
     Renumber,
-    /// Connected components counted and the report written.
+    /// The report written.
     Report,
 }
 
@@ -306,7 +306,10 @@ fn repair(
     on_step(LoadStep::Degenerate);
     let stats = edge_stats(&tris);
     on_step(LoadStep::Topology);
-    let o = orient(&welded, &tris, &stats);
+    // Components by shared vertices do not change with winding or numbering: counted
+    // beside the orientation, which is mostly one serial walk.
+    let (o, components) =
+        rayon::join(|| orient(&welded, &tris, &stats), || vertex_components(welded.len(), &tris));
     on_step(LoadStep::Orient);
     for (t, &flip) in tris.iter_mut().zip(&o.flip) {
         if flip {
@@ -316,7 +319,6 @@ fn repair(
     let (vertices, faces) = renumber_by_first_use(&welded, tris);
     let mesh = Mesh { vertices, faces };
     on_step(LoadStep::Renumber);
-    let components = vertex_components(mesh.vertices.len(), &mesh.faces);
     let closed = stats.boundary == 0 && stats.non_manifold == 0 && o.conflicts == 0;
 
     let mut warnings = raw.warnings;
