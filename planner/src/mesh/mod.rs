@@ -8,7 +8,8 @@
 //! - `error`: [`MeshError`] (one variant per class of bad input), [`Location`], [`IndexKind`].
 //! - `text`, `parse_obj`, `parse_stl`, `raw`: readers producing a raw triangle list.
 //! - `weld`: welding, degenerate faces, renumbering by first use.
-//! - `topology`: edge counts and components; `orient` (with `containment`): winding.
+//! - `topology`: edge counts and components; `orient` (with `patches` and `containment`):
+//!   winding.
 //! - `hash`: [`Mesh::hash`], [`MeshHash`] text form; `write_obj`: [`Mesh::to_obj`].
 
 use serde::{Deserialize, Serialize};
@@ -19,8 +20,11 @@ mod hash;
 mod load;
 mod number;
 mod orient;
+#[cfg(test)]
+mod orient_oracle;
 mod parse_obj;
 mod parse_stl;
+mod patches;
 mod raw;
 mod text;
 mod topology;

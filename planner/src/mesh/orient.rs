@@ -1,35 +1,43 @@
 //! Consistent winding. Faces are grouped into patches connected through manifold edges
 //! (edges with exactly two faces; winding is never propagated across a boundary or a
-//! non-manifold edge). Each patch is walked breadth-first from its lowest face index, every
-//! face taking the winding that agrees with the face it was reached from. Then each patch as
-//! a whole is turned so that it bounds its solid from outside: its signed volume (about its
-//! own bounding-box centre, so an open patch's sign does not depend on where the origin is)
-//! must be positive, or negative for the wall of a cavity, i.e. a patch lying inside an odd
-//! number of other closed patches (winding-number test).
+//! non-manifold edge), every face taking the winding of its patch's lowest face
+//! ([`super::patches`]: a parallel walk with the result of one breadth-first walk). Then each
+//! patch as a whole is turned so that it bounds its solid from outside: its signed volume
+//! (about its own bounding-box centre, so an open patch's sign does not depend on where the
+//! origin is) must be positive, or negative for the wall of a cavity, i.e. a patch lying
+//! inside an odd number of other closed patches (winding-number test).
 //!
 //! A patch whose volume is zero up to rounding (flat, or a face and its duplicate) has no
 //! inside: it keeps the winding of its seed face and contains no other patch. A patch whose
 //! test point lies on a closed patch's surface is not inside it.
 //!
-//! The result is idempotent: running it on its own output flips nothing, because the walk
-//! depends only on the undirected adjacency and face indices, and a patch is turned only when
+//! Sums over a patch's faces (its volume, a winding number) run in face order, in blocks of
+//! [`BLOCK`] faces added in order, so they round the same on any number of threads. The
+//! result is idempotent: running it on its own output flips nothing, because the parities
+//! depend only on the undirected adjacency and face indices, and a patch is turned only when
 //! its volume's sign is not rounding noise.
 
 use rayon::prelude::*;
 
 use super::containment::winding_number;
+use super::patches::{Patches, patches};
 use super::topology::EdgeStats;
 use crate::math::Point3;
 
 /// A patch whose signed volume is below this fraction of the sum of its faces' volume terms
 /// counts as flat: it keeps the winding of its seed face.
-const FLAT_VOLUME: f64 = 1e-9;
+pub(super) const FLAT_VOLUME: f64 = 1e-9;
 /// A winding number within this of 1/2 means the point lies on the surface (not inside).
-const ON_SURFACE: f64 = 1e-6;
+pub(super) const ON_SURFACE: f64 = 1e-6;
 /// More (patch, closed patch) pairs than this and cavities are not looked for.
-const MAX_NESTING_PAIRS: usize = 4_000_000;
+pub(super) const MAX_NESTING_PAIRS: usize = 4_000_000;
 /// More triangle solid angles than this in total and cavities are not looked for further.
-const MAX_WINDING_TRIANGLES: usize = 20_000_000;
+pub(super) const MAX_WINDING_TRIANGLES: usize = 20_000_000;
+/// Faces per block of a parallel pass (sums are added block by block, in order).
+const BLOCK: usize = 16 * 1024;
+/// Up to this many patches, per-patch sums are gathered per block in parallel; beyond, in
+/// one pass in face order.
+const FEW_PATCHES: usize = 64;
 
 /// What [`orient`] decided.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -50,21 +58,34 @@ pub(crate) struct Orientation {
     pub(crate) nesting_skipped: bool,
 }
 
-/// Per-patch facts gathered during the walk.
-#[derive(Debug, Clone)]
+/// Per-patch facts.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Patch {
-    /// Lowest face (the walk's seed).
-    seed: u32,
-    /// Faces in walk order: `order[start..end]`.
-    start: usize,
-    end: usize,
-    closed: bool,
+    faces: usize,
+    /// Faces with odd parity (reversed relative to the seed).
+    odd: usize,
+    /// A face of it touches a boundary or non-manifold edge.
+    defect: bool,
     lo: Point3,
     hi: Point3,
-    volume: f64,
-    /// Its volume is zero up to rounding (flat, or a face and its duplicate): it has no
-    /// inside, so it keeps its seed face's winding and contains nothing.
-    flat: bool,
+}
+
+impl Patch {
+    const EMPTY: Patch = Patch {
+        faces: 0,
+        odd: 0,
+        defect: false,
+        lo: Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+        hi: Point3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+    };
+
+    fn merge(&mut self, o: &Patch) {
+        self.faces += o.faces;
+        self.odd += o.odd;
+        self.defect |= o.defect;
+        self.lo = self.lo.inf(&o.lo);
+        self.hi = self.hi.sup(&o.hi);
+    }
 }
 
 /// Chooses a winding for every face (see the module doc).
@@ -73,117 +94,105 @@ pub(crate) fn orient(
     triangles: &[[u32; 3]],
     stats: &EdgeStats,
 ) -> Orientation {
-    let n = triangles.len();
-    // Breadth-first walk: parity[f] = f must be reversed to agree with its patch's seed.
-    const NONE: u32 = u32::MAX;
-    let mut patch_of = vec![NONE; n];
-    let mut parity = vec![false; n];
-    let mut order: Vec<u32> = Vec::with_capacity(n);
-    let mut patches: Vec<Patch> = Vec::new();
-    for seed in 0..n {
-        if patch_of[seed] != NONE {
-            continue;
-        }
-        let id = patches.len() as u32; // <= n
-        let start = order.len();
-        patch_of[seed] = id;
-        order.push(seed as u32);
-        let mut head = start;
-        while head < order.len() {
-            let f = order[head] as usize;
-            head += 1;
-            for (g, same) in stats.neighbours[f].iter() {
-                if patch_of[g as usize] == NONE {
-                    patch_of[g as usize] = id;
-                    parity[g as usize] = parity[f] ^ same;
-                    order.push(g);
-                }
+    let walk = patches(stats);
+    let count = walk.seeds.len();
+    let facts: Vec<Patch> =
+        per_patch(&walk.patch_of, count, Patch::EMPTY, Patch::merge, |acc, f| {
+            acc.faces += 1;
+            acc.odd += walk.parity[f] as usize;
+            acc.defect |= stats.touches_defect[f];
+            for &v in &triangles[f] {
+                acc.lo = acc.lo.inf(&positions[v as usize]);
+                acc.hi = acc.hi.sup(&positions[v as usize]);
             }
-        }
-        let lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        let p = Patch {
-            seed: seed as u32,
-            start,
-            end: order.len(),
-            closed: true,
-            lo,
-            hi: -lo,
-            volume: 0.0,
-            flat: false,
-        };
-        patches.push(p);
-    }
-
-    let mut out = Orientation { patches: patches.len(), ..Default::default() };
-    let mut conflicted = vec![false; patches.len()];
-    for (f, g, same) in stats.pairs() {
-        if same ^ parity[f as usize] ^ parity[g as usize] {
-            out.conflicts += 1;
-            conflicted[patch_of[f as usize] as usize] = true;
-        }
-    }
-    // Each patch's bounds (in face order: the walk's order is not needed for them), then
-    // every face's volume term about its patch's centre (in parallel), then each patch's
-    // sums in walk order, so the sums round exactly as one walk over the faces would.
-    for (f, t) in triangles.iter().enumerate() {
-        let patch = &mut patches[patch_of[f] as usize];
-        for &v in t {
-            patch.lo = patch.lo.inf(&positions[v as usize]);
-            patch.hi = patch.hi.sup(&positions[v as usize]);
-        }
-    }
-    let terms: Vec<f64> = (0..n)
-        .into_par_iter()
-        .map(|f| {
-            let patch = &patches[patch_of[f] as usize];
-            let r = nalgebra::center(&patch.lo, &patch.hi);
+        });
+    let centres: Vec<Point3> = facts.iter().map(|p| nalgebra::center(&p.lo, &p.hi)).collect();
+    // Signed volume (six times) and the sum of the terms' magnitudes, about each centre.
+    let sums: Vec<(f64, f64)> = per_patch(
+        &walk.patch_of,
+        count,
+        (0.0, 0.0),
+        |a, b| *a = (a.0 + b.0, a.1 + b.1),
+        |acc, f| {
+            let r = centres[walk.patch_of[f] as usize];
             let [a, b, c] = triangles[f].map(|i| positions[i as usize] - r);
-            a.dot(&b.cross(&c))
-        })
-        .collect();
-    for (k, patch) in patches.iter_mut().enumerate() {
-        let faces = &order[patch.start..patch.end];
-        patch.closed = !conflicted[k] && faces.iter().all(|&f| !stats.touches_defect[f as usize]);
-        let (mut volume, mut scale) = (0.0, 0.0);
-        for &f in faces {
-            let v = terms[f as usize];
-            volume += if parity[f as usize] { -v } else { v };
-            scale += v.abs();
-        }
-        patch.volume = volume / 6.0;
-        patch.flat = volume.abs() <= FLAT_VOLUME * scale;
-    }
+            let v = a.dot(&b.cross(&c));
+            acc.0 += if walk.parity[f] { -v } else { v };
+            acc.1 += v.abs();
+        },
+    );
+    let closed: Vec<bool> = (0..count).map(|k| !walk.conflicted[k] && !facts[k].defect).collect();
+    let flat: Vec<bool> =
+        sums.iter().map(|&(volume, scale)| volume.abs() <= FLAT_VOLUME * scale).collect();
 
-    let depth = nesting_depths(positions, triangles, &patches, &order, &parity, &mut out);
-    out.flip = vec![false; n];
-    for (k, patch) in patches.iter().enumerate() {
+    let mut out = Orientation { patches: count, conflicts: walk.conflicts, ..Default::default() };
+    let depth = nesting_depths(positions, triangles, &walk, &facts, &closed, &flat, &mut out);
+    let mut turn = vec![false; count];
+    for k in 0..count {
         let want_positive = depth[k] & 1 == 0;
-        if !want_positive && patch.closed {
+        if !want_positive && closed[k] {
             out.cavities += 1;
         }
         // A flat patch's volume sign is rounding noise, which changes with the corner order.
-        let turn = if patch.flat {
+        let volume = sums[k].0;
+        turn[k] = if flat[k] {
             false
         } else if want_positive {
-            patch.volume < 0.0
+            volume < 0.0
         } else {
-            patch.volume > 0.0
+            volume > 0.0
         };
-        let faces = &order[patch.start..patch.end];
-        let mut changed = 0usize;
-        for &f in faces {
-            let flip = parity[f as usize] ^ turn;
-            out.flip[f as usize] = flip;
-            changed += flip as usize;
-        }
-        if 2 * changed > faces.len() {
+        let (faces, odd) = (facts[k].faces, facts[k].odd);
+        let changed = if turn[k] { faces - odd } else { odd };
+        if 2 * changed > faces {
             out.inside_out_patches += 1;
-            out.reoriented += faces.len() - changed;
+            out.reoriented += faces - changed;
         } else {
             out.reoriented += changed;
         }
     }
+    out.flip = (0..triangles.len())
+        .into_par_iter()
+        .with_min_len(BLOCK)
+        .map(|f| walk.parity[f] ^ turn[walk.patch_of[f] as usize])
+        .collect();
     out
+}
+
+/// Folds every face into its patch's accumulator: in parallel blocks of [`BLOCK`] faces
+/// merged in block order for up to [`FEW_PATCHES`] patches, in one pass in face order
+/// beyond. Either way the result does not depend on the number of threads.
+fn per_patch<A, M, F>(patch_of: &[u32], count: usize, empty: A, merge: M, add: F) -> Vec<A>
+where
+    A: Clone + Send + Sync,
+    M: Fn(&mut A, &A) + Sync,
+    F: Fn(&mut A, usize) + Sync,
+{
+    if count > FEW_PATCHES {
+        let mut acc = vec![empty; count];
+        for (f, &k) in patch_of.iter().enumerate() {
+            add(&mut acc[k as usize], f);
+        }
+        return acc;
+    }
+    let blocks: Vec<Vec<A>> = patch_of
+        .par_chunks(BLOCK)
+        .enumerate()
+        .map(|(b, ks)| {
+            let mut acc = vec![empty.clone(); count];
+            for (i, &k) in ks.iter().enumerate() {
+                add(&mut acc[k as usize], b * BLOCK + i);
+            }
+            acc
+        })
+        .collect();
+    let mut acc = vec![empty; count];
+    for block in &blocks {
+        for (a, b) in acc.iter_mut().zip(block) {
+            merge(a, b);
+        }
+    }
+    acc
 }
 
 /// For each patch, how many closed patches contain it (by the winding number at the first
@@ -191,38 +200,53 @@ pub(crate) fn orient(
 fn nesting_depths(
     positions: &[Point3],
     triangles: &[[u32; 3]],
-    patches: &[Patch],
-    order: &[u32],
-    parity: &[bool],
+    walk: &Patches,
+    facts: &[Patch],
+    closed: &[bool],
+    flat: &[bool],
     out: &mut Orientation,
 ) -> Vec<usize> {
-    let mut depth = vec![0usize; patches.len()];
+    let count = facts.len();
+    let mut depth = vec![0usize; count];
     // A flat closed patch has no inside: the winding number about it is rounding noise.
-    let closed: Vec<usize> =
-        (0..patches.len()).filter(|&k| patches[k].closed && !patches[k].flat).collect();
-    if closed.is_empty() || patches.len() < 2 {
+    let containers: Vec<usize> = (0..count).filter(|&k| closed[k] && !flat[k]).collect();
+    if containers.is_empty() || count < 2 {
         return depth;
     }
-    if patches.len().saturating_mul(closed.len()) > MAX_NESTING_PAIRS {
+    if count.saturating_mul(containers.len()) > MAX_NESTING_PAIRS {
         out.nesting_skipped = true;
         return depth;
     }
+    // Each patch's faces, in face order (a counting sort by patch).
+    let mut start = vec![0usize; count + 1];
+    for &k in &walk.patch_of {
+        start[k as usize + 1] += 1;
+    }
+    for k in 0..count {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut faces = vec![0u32; walk.patch_of.len()];
+    for (f, &k) in walk.patch_of.iter().enumerate() {
+        faces[fill[k as usize]] = f as u32; // f < faces <= u32
+        fill[k as usize] += 1;
+    }
     let mut budget = MAX_WINDING_TRIANGLES;
-    for (k, p) in patches.iter().enumerate() {
-        let point = positions[triangles[p.seed as usize][0] as usize];
-        for &q in &closed {
-            let qp = &patches[q];
-            let inside_box = (0..3).all(|i| qp.lo[i] <= point[i] && point[i] <= qp.hi[i]);
+    for (k, &seed) in walk.seeds.iter().enumerate() {
+        let point = positions[triangles[seed as usize][0] as usize];
+        for &q in &containers {
+            let (lo, hi) = (facts[q].lo, facts[q].hi);
+            let inside_box = (0..3).all(|i| lo[i] <= point[i] && point[i] <= hi[i]);
             if q == k || !inside_box {
                 continue;
             }
-            let faces = &order[qp.start..qp.end];
-            if faces.len() > budget {
+            let of_q = &faces[start[q]..start[q + 1]];
+            if of_q.len() > budget {
                 out.nesting_skipped = true;
                 return depth;
             }
-            budget -= faces.len();
-            let w = winding_number(&point, positions, triangles, faces, |f| parity[f as usize]);
+            budget -= of_q.len();
+            let w = winding_number(&point, positions, triangles, of_q, |f| walk.parity[f as usize]);
             // A point on the closed patch's surface has |w| = 1/2 up to rounding: that is
             // not inside, whatever the rounding says.
             if w.abs() > 0.5 + ON_SURFACE {
@@ -241,6 +265,111 @@ mod tests {
 
     fn run(m: &crate::mesh::Mesh) -> Orientation {
         orient(&m.vertices, &m.faces, &edge_stats(&m.faces))
+    }
+
+    /// The parallel orientation decides what the one-walk oracle decides (every field), on
+    /// single shells in order and shuffled, boxes with cavities and inward pieces, open and
+    /// flat patches, soups of many small patches and non-orientable strips, on pools of one
+    /// and three threads.
+    #[test]
+    fn orientation_equals_the_one_walk_oracle() {
+        use crate::mesh::Mesh;
+        use crate::mesh::orient_oracle::orient_by_one_walk;
+        use rand::seq::SliceRandom;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let join = |parts: &[Mesh]| {
+            let mut m = Mesh { vertices: Vec::new(), faces: Vec::new() };
+            for p in parts {
+                let off = m.vertices.len() as u32;
+                m.vertices.extend(&p.vertices);
+                m.faces.extend(p.faces.iter().map(|t| t.map(|v| v + off)));
+            }
+            m
+        };
+        let moved = |m: &Mesh, d: f64| Mesh {
+            vertices: m.vertices.iter().map(|p| p + crate::math::Vec3::new(d, 0.0, 0.0)).collect(),
+            faces: m.faces.clone(),
+        };
+        // 20,480 faces: two blocks of the per-patch sums.
+        let sphere = crate::shapes::icosphere(1.0, 5);
+        let mut cases = vec![sphere.clone()];
+        let mut shuffled = sphere.clone();
+        shuffled.faces.shuffle(&mut rng);
+        shuffled.faces.iter_mut().step_by(2).for_each(|t| t.swap(1, 2));
+        cases.push(shuffled);
+        // Nested shells (a cavity), all inward, beside a separate box and an open cap.
+        let mut nested = join(&[cuboid(4.0, 4.0, 4.0), cuboid(1.0, 1.0, 1.0), moved(&sphere, 9.0)]);
+        nested.faces.iter_mut().for_each(|t| t.swap(1, 2));
+        let mut cap = crate::shapes::icosphere(0.5, 2);
+        cap.faces.truncate(cap.faces.len() / 2);
+        nested = join(&[nested, moved(&cap, -6.0)]);
+        nested.faces.shuffle(&mut rng);
+        cases.push(nested);
+        // A face and its reverse (flat, closed), and a Möbius strip among boxes.
+        let flat = Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+                .into_iter()
+                .map(|[x, y, z]| crate::math::Point3::new(x, y, z))
+                .collect(),
+            faces: vec![[0, 1, 2], [0, 2, 1]],
+        };
+        let strip = {
+            let n = 9u32;
+            let mut vertices = Vec::new();
+            for i in 0..n {
+                let a = std::f64::consts::TAU * i as f64 / n as f64;
+                let h = 0.5 * a;
+                for s in [-0.2, 0.2] {
+                    let r = 1.0 + s * h.cos();
+                    vertices.push(crate::math::Point3::new(r * a.cos(), r * a.sin(), s * h.sin()));
+                }
+            }
+            let mut faces = Vec::new();
+            for i in 0..n {
+                let (a, b) = (2 * i, 2 * i + 1);
+                let (c, d) = if i + 1 == n { (1, 0) } else { (2 * i + 2, 2 * i + 3) };
+                faces.push([a, b, c]);
+                faces.push([b, d, c]);
+            }
+            Mesh { vertices, faces }
+        };
+        let mut mixed = join(&[flat, strip, moved(&cuboid(1.0, 1.0, 1.0), 5.0), sphere.clone()]);
+        mixed.faces.shuffle(&mut rng);
+        cases.push(mixed);
+        // Soups: random triangles over a few points (fins, many patches).
+        for _ in 0..30 {
+            let points: Vec<_> = (0..rng.random_range(4..30))
+                .map(|_| crate::math::Point3::new(rng.random(), rng.random(), rng.random()))
+                .collect();
+            let n = points.len() as u32;
+            let faces: Vec<[u32; 3]> = (0..rng.random_range(1..300))
+                .map(|_| {
+                    loop {
+                        let t = [0; 3].map(|_| rng.random_range(0..n));
+                        if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
+                            break t;
+                        }
+                    }
+                })
+                .collect();
+            cases.push(Mesh { vertices: points, faces });
+        }
+        for m in &cases {
+            let stats = edge_stats(&m.faces);
+            let want = orient_by_one_walk(&m.vertices, &m.faces, &stats);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let got = pool.install(|| orient(&m.vertices, &m.faces, &stats));
+                assert_eq!(got, want, "{} faces, {threads} threads", m.faces.len());
+            }
+        }
+        let strips =
+            orient_by_one_walk(&cases[3].vertices, &cases[3].faces, &edge_stats(&cases[3].faces));
+        assert!(strips.conflicts > 0 && strips.patches > 3, "{strips:?}");
+        let nested =
+            orient_by_one_walk(&cases[2].vertices, &cases[2].faces, &edge_stats(&cases[2].faces));
+        assert_eq!(nested.cavities, 1, "{nested:?}");
     }
 
     #[test]

@@ -52,6 +52,7 @@ pub(crate) struct EdgeStats {
 
 impl EdgeStats {
     /// Every manifold edge as `(f, g, same_direction)` with `f < g`, sorted by `(f, g)`.
+    #[cfg(test)]
     pub(crate) fn pairs(&self) -> impl Iterator<Item = (u32, u32, bool)> + '_ {
         self.neighbours.iter().enumerate().flat_map(|(f, n)| {
             let f = f as u32; // faces are indexed by u32
