@@ -26,6 +26,8 @@ mod parse_obj;
 mod parse_stl;
 mod patches;
 mod raw;
+#[cfg(test)]
+mod test_soup;
 mod text;
 mod topology;
 mod weld;

@@ -275,6 +275,7 @@ mod tests {
     fn orientation_equals_the_one_walk_oracle() {
         use crate::mesh::Mesh;
         use crate::mesh::orient_oracle::orient_by_one_walk;
+        use crate::mesh::test_soup::random_soup;
         use rand::seq::SliceRandom;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -343,16 +344,8 @@ mod tests {
                 .map(|_| crate::math::Point3::new(rng.random(), rng.random(), rng.random()))
                 .collect();
             let n = points.len() as u32;
-            let faces: Vec<[u32; 3]> = (0..rng.random_range(1..300))
-                .map(|_| {
-                    loop {
-                        let t = [0; 3].map(|_| rng.random_range(0..n));
-                        if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
-                            break t;
-                        }
-                    }
-                })
-                .collect();
+            let count = rng.random_range(1..300);
+            let faces = random_soup(&mut rng, n, count);
             cases.push(Mesh { vertices: points, faces });
         }
         for m in &cases {

@@ -27,24 +27,32 @@ struct Patch {
     flat: bool,
 }
 
-/// Chooses a winding for every face (see the module doc).
-pub(crate) fn orient_by_one_walk(
-    positions: &[Point3],
-    triangles: &[[u32; 3]],
-    stats: &EdgeStats,
-) -> Orientation {
-    let n = triangles.len();
+/// One breadth-first walk over every face, seeds in face order.
+pub(crate) struct OneWalk {
+    /// Per face: its patch.
+    pub(crate) patch_of: Vec<u32>,
+    /// Per face: reverse it to agree with its patch's seed.
+    pub(crate) parity: Vec<bool>,
+    /// The faces in walk order.
+    pub(crate) order: Vec<u32>,
+    /// Per patch: its seed and its faces' range in `order`.
+    pub(crate) seeds: Vec<(u32, usize, usize)>,
+}
+
+/// The walk of the previous orientation.
+pub(crate) fn one_walk(stats: &EdgeStats) -> OneWalk {
+    let n = stats.neighbours.len();
     // Breadth-first walk: parity[f] = f must be reversed to agree with its patch's seed.
     const NONE: u32 = u32::MAX;
     let mut patch_of = vec![NONE; n];
     let mut parity = vec![false; n];
     let mut order: Vec<u32> = Vec::with_capacity(n);
-    let mut patches: Vec<Patch> = Vec::new();
+    let mut seeds = Vec::new();
     for seed in 0..n {
         if patch_of[seed] != NONE {
             continue;
         }
-        let id = patches.len() as u32; // <= n
+        let id = seeds.len() as u32; // <= n
         let start = order.len();
         patch_of[seed] = id;
         order.push(seed as u32);
@@ -60,19 +68,26 @@ pub(crate) fn orient_by_one_walk(
                 }
             }
         }
-        let lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        let p = Patch {
-            seed: seed as u32,
-            start,
-            end: order.len(),
-            closed: true,
-            lo,
-            hi: -lo,
-            volume: 0.0,
-            flat: false,
-        };
-        patches.push(p);
+        seeds.push((seed as u32, start, order.len()));
     }
+    OneWalk { patch_of, parity, order, seeds }
+}
+
+/// Chooses a winding for every face (see the module doc).
+pub(crate) fn orient_by_one_walk(
+    positions: &[Point3],
+    triangles: &[[u32; 3]],
+    stats: &EdgeStats,
+) -> Orientation {
+    let n = triangles.len();
+    let OneWalk { patch_of, parity, order, seeds } = one_walk(stats);
+    let mut patches: Vec<Patch> = seeds
+        .iter()
+        .map(|&(seed, start, end)| {
+            let lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            Patch { seed, start, end, closed: true, lo, hi: -lo, volume: 0.0, flat: false }
+        })
+        .collect();
 
     let mut out = Orientation { patches: patches.len(), ..Default::default() };
     let mut conflicted = vec![false; patches.len()];

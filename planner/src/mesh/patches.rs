@@ -274,49 +274,23 @@ impl ParityForest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::test_soup::random_soup;
     use crate::mesh::topology::edge_stats;
 
-    /// One breadth-first walk over every face in index order: the definition.
+    /// One breadth-first walk over every face in index order (the previous orientation's):
+    /// the definition.
     fn by_one_walk(stats: &EdgeStats) -> Patches {
-        let n = stats.neighbours.len();
-        const NONE: u32 = u32::MAX;
-        let mut patch_of = vec![NONE; n];
-        let mut parity = vec![false; n];
-        let mut seeds = Vec::new();
-        let mut queue = Vec::new();
-        for seed in 0..n {
-            if patch_of[seed] != NONE {
-                continue;
-            }
-            let id = seeds.len() as u32;
-            seeds.push(seed as u32);
-            patch_of[seed] = id;
-            queue.clear();
-            queue.push(seed as u32);
-            let mut head = 0;
-            while head < queue.len() {
-                let f = queue[head] as usize;
-                head += 1;
-                for (g, same) in stats.neighbours[f].iter() {
-                    if patch_of[g as usize] == NONE {
-                        patch_of[g as usize] = id;
-                        parity[g as usize] = parity[f] ^ same;
-                        queue.push(g);
-                    }
-                }
-            }
-        }
+        let w = crate::mesh::orient_oracle::one_walk(stats);
         let mut conflicts = 0;
-        let mut conflicted = vec![false; seeds.len()];
-        for (f, nb) in stats.neighbours.iter().enumerate() {
-            for (g, same) in nb.iter() {
-                if g as usize > f && (same ^ parity[f] ^ parity[g as usize]) {
-                    conflicts += 1;
-                    conflicted[patch_of[f] as usize] = true;
-                }
+        let mut conflicted = vec![false; w.seeds.len()];
+        for (f, g, same) in stats.pairs() {
+            if same ^ w.parity[f as usize] ^ w.parity[g as usize] {
+                conflicts += 1;
+                conflicted[w.patch_of[f as usize] as usize] = true;
             }
         }
-        Patches { patch_of, parity, seeds, conflicts, conflicted }
+        let seeds = w.seeds.iter().map(|s| s.0).collect();
+        Patches { patch_of: w.patch_of, parity: w.parity, seeds, conflicts, conflicted }
     }
 
     /// A Möbius strip of `n` quads: non-orientable, one edge disagrees on any walk.
@@ -353,18 +327,8 @@ mod tests {
         mixed.shuffle(&mut rng);
         let mut cases = vec![sphere, shuffled, mixed, mobius(3)];
         for _ in 0..50 {
-            let n = rng.random_range(3..40u32);
-            let tris: Vec<[u32; 3]> = (0..rng.random_range(1..200))
-                .map(|_| {
-                    loop {
-                        let t = [0; 3].map(|_| rng.random_range(0..n));
-                        if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
-                            break t;
-                        }
-                    }
-                })
-                .collect();
-            cases.push(tris);
+            let (n, faces) = (rng.random_range(3..40u32), rng.random_range(1..200));
+            cases.push(random_soup(&mut rng, n, faces));
         }
         for tris in &cases {
             let stats = edge_stats(tris);
