@@ -11,9 +11,10 @@
 //! inside: it keeps the winding of its seed face and contains no other patch. A patch whose
 //! test point lies on a closed patch's surface is not inside it.
 //!
-//! Sums over a patch's faces (its volume, a winding number) run in face order, in blocks of
-//! [`BLOCK`] faces added in order, so they round the same on any number of threads. The
-//! result is idempotent: running it on its own output flips nothing, because the parities
+//! Sums over a patch's faces run in face order, so they round the same on any number of
+//! threads: a winding number in one pass, a volume in one pass when there are many patches
+//! and otherwise in blocks of [`BLOCK`] faces, the blocks' sums added in order. The result
+//! is idempotent: running it on its own output flips nothing, because the parities
 //! depend only on the undirected adjacency and face indices, and a patch is turned only when
 //! its volume's sign is not rounding noise.
 
