@@ -12,7 +12,7 @@
 //! - `serve`: the zenoh surface: queryables, liveliness subscriber and event publisher.
 //! - [`http`]: the HTTP surface (axum): the API of DESIGN.md §6 and the embedded viewer.
 //! - [`store`]: sled behind a small API, with quarantine of an unreadable database.
-//! - [`run`]: wires them together on an injected session and shutdown future.
+//! - [`run`](fn@run): wires them together on an injected session and shutdown future.
 
 mod actor;
 mod commit;

@@ -13,7 +13,7 @@
 //! - `outbox`: results waiting for their acknowledgement, delivered in batches.
 //! - `round_draws`: a sampling round's even samples, drawn once for the chunks that start
 //!   together.
-//! - [`run`]: the claim / compute / renew / complete loops.
+//! - [`run`](fn@run): the claim / compute / renew / complete loops.
 
 pub mod compute;
 mod mesh_cache;

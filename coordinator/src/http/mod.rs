@@ -2,8 +2,8 @@
 //!
 //! Layout:
 //! - `config`: [`HttpConfig`], the listener address and the transport limits.
-//! - `state`: the handlers' shared state (the coordinator's [`crate::ops`] context).
-//! - `error`: [`ApiError`], the one error type; every failure is `{"error": {code, message}}`.
+//! - `state`: the handlers' shared state (the coordinator's `ops` context).
+//! - `error`: `ApiError`, the one error type; every failure is `{"error": {code, message}}`.
 //! - `body`: reading request bodies under a size limit and a deadline.
 //! - `params`: the JSON params object and its mapping onto `PlanParams`.
 //! - `routes`: the route table (the router and the OpenAPI test both walk it).

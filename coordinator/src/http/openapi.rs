@@ -1,5 +1,6 @@
 //! `GET /api/openapi.json`: the OpenAPI 3.1 description of the API, written by hand. A test
-//! checks that its paths and methods are exactly the router's ([`crate::http::routes`]).
+//! checks that its paths and methods are exactly the router's
+//! ([`crate::http::routes`](mod@crate::http::routes)).
 
 use axum::Json;
 use axum::response::{IntoResponse, Response};

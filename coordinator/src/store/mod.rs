@@ -45,7 +45,7 @@ pub enum FaultKind {
     /// Any other I/O error.
     Io,
     /// The failed handle could not be closed: sled's own flush on closing it did not return
-    /// (see [`parts`]). Only a new process can open the database again.
+    /// (see the `parts` module). Only a new process can open the database again.
     Stuck,
 }
 

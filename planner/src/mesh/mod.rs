@@ -2,9 +2,9 @@
 //!
 //! Layout:
 //! - `types` (this file): [`Mesh`], [`MeshReport`], [`MeshHash`], [`Units`], [`Limits`].
-//! - `load`: [`load`], [`from_triangles`], [`LoadOptions`], [`MeshFormat`], [`LoadedMesh`],
-//!   [`Declared`] (a format claim checked against the bytes), [`HintStyle`]; the panic
-//!   boundary and the repair path.
+//! - `load`: [`load`](fn@load), [`from_triangles`], [`LoadOptions`], [`MeshFormat`],
+//!   [`LoadedMesh`], [`Declared`] (a format claim checked against the bytes), [`HintStyle`];
+//!   the panic boundary and the repair path.
 //! - `error`: [`MeshError`] (one variant per class of bad input), [`Location`], [`IndexKind`].
 //! - `text`, `parse_obj`, `parse_stl`, `raw`: readers producing a raw triangle list.
 //! - `weld`: welding, degenerate faces, renumbering by first use.

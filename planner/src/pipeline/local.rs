@@ -84,7 +84,7 @@ const WAVE_PIECE: usize = 128;
 /// candidate pool in sampling order (the collide stage's input). Runs on the current rayon
 /// pool.
 ///
-/// A round is computed in waves, one piece of [`WAVE_PIECE`] points per thread, each wave
+/// A round is computed in waves, one piece of `WAVE_PIECE` points per thread, each wave
 /// merged as it ends; once the pool is full the rest of the round is never sampled. The
 /// merge would keep none of it, so the pool is the one the whole round gives (a round's
 /// candidates do not depend on how its points are split): on the 72,704-face endstop the

@@ -7,8 +7,8 @@
 //!   that direction is intersected with the mesh and the farthest hit within the gripper
 //!   opening is the second contact, exactly on the surface with its face's normal. A pair is
 //!   kept when both contact normals lie inside the sampling friction cone about the grasp line.
-//! - `snap-to-samples` (`dnaas` profile): the round's points are spread evenly ([`even`]) and
-//!   the second contact is snapped to the nearest of them ([`snap`]), as DNaaS did.
+//! - `snap-to-samples` (`dnaas` profile): the round's points are spread evenly (`even`) and
+//!   the second contact is snapped to the nearest of them (`snap`), as DNaaS did.
 //!
 //! Chunking: a chunk is a range of surface-point indices of one round. Every point draws from
 //! its own stream `(seed, stage, round, point)` (the even samples from one stream of the
