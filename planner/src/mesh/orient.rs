@@ -276,7 +276,7 @@ mod tests {
     fn orientation_equals_the_one_walk_oracle() {
         use crate::mesh::Mesh;
         use crate::mesh::orient_oracle::orient_by_one_walk;
-        use crate::mesh::test_soup::random_soup;
+        use crate::mesh::test_soup::{mobius, random_soup};
         use rand::seq::SliceRandom;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
@@ -327,13 +327,7 @@ mod tests {
                     vertices.push(crate::math::Point3::new(r * a.cos(), r * a.sin(), s * h.sin()));
                 }
             }
-            let mut faces = Vec::new();
-            for i in 0..n {
-                let (a, b) = (2 * i, 2 * i + 1);
-                let (c, d) = if i + 1 == n { (1, 0) } else { (2 * i + 2, 2 * i + 3) };
-                faces.push([a, b, c]);
-                faces.push([b, d, c]);
-            }
+            let faces = mobius(n);
             Mesh { vertices, faces }
         };
         let mut mixed = join(&[flat, strip, moved(&cuboid(1.0, 1.0, 1.0), 5.0), sphere.clone()]);

@@ -45,40 +45,36 @@ pub(crate) fn patches(stats: &EdgeStats) -> Patches {
 fn patches_in(stats: &EdgeStats, pieces: usize) -> Patches {
     let n = stats.neighbours.len();
     let bounds: Vec<usize> = (0..=pieces).map(|k| k * n / pieces).collect();
-    // Per face: its sub-patch within its piece, then (in place) its patch.
+    // Per face: its sub-patch (first within its piece, then numbered across pieces), then
+    // (in place) its patch.
     let mut patch_of = vec![0u32; n];
     let mut parity = vec![false; n];
-    let walks: Vec<PieceWalk> = {
-        let mut jobs = Vec::with_capacity(pieces);
-        let (mut sub_rest, mut par_rest) = (&mut patch_of[..], &mut parity[..]);
-        for k in 0..pieces {
-            let len = bounds[k + 1] - bounds[k];
-            let (sub, s) = std::mem::take(&mut sub_rest).split_at_mut(len);
-            let (par, p) = std::mem::take(&mut par_rest).split_at_mut(len);
-            (sub_rest, par_rest) = (s, p);
-            jobs.push((bounds[k], sub, par));
-        }
-        jobs.into_par_iter().map(|(from, sub, par)| walk_piece(stats, from, sub, par)).collect()
-    };
-    // Global sub-patch numbers: piece by piece, each piece's in the order of their seeds.
-    let mut first_sub = Vec::with_capacity(pieces + 1);
-    first_sub.push(0usize);
-    for w in &walks {
-        first_sub.push(first_sub[first_sub.len() - 1] + w.seeds.len());
+    let jobs = cut(&mut patch_of, &bounds).into_iter().zip(cut(&mut parity, &bounds));
+    let walks: Vec<PieceWalk> = jobs
+        .enumerate()
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|(k, (sub, par))| walk_piece(stats, bounds[k], sub, par))
+        .collect();
+    // Sub-patches numbered piece by piece, each piece's in the order of their seeds.
+    let mut first_sub = vec![0u32; pieces];
+    let mut sub_seeds = Vec::new();
+    for (k, w) in walks.iter().enumerate() {
+        first_sub[k] = sub_seeds.len() as u32; // <= faces
+        sub_seeds.extend_from_slice(&w.seeds);
     }
-    let subs = first_sub[pieces];
-    let sub = |f: u32, patch_of: &[u32]| {
-        let k = bounds.partition_point(|&b| b <= f as usize) - 1;
-        first_sub[k] + patch_of[f as usize] as usize
-    };
+    cut(&mut patch_of, &bounds).into_par_iter().enumerate().for_each(|(k, sub)| {
+        sub.iter_mut().for_each(|s| *s += first_sub[k]);
+    });
+    let subs = sub_seeds.len();
     let mut forest = ParityForest::new(subs);
     let mut bad = vec![false; subs];
     for (k, w) in walks.iter().enumerate() {
         for &s in &w.conflicted {
-            bad[first_sub[k] + s as usize] = true;
+            bad[(first_sub[k] + s) as usize] = true;
         }
         for &(f, g, same) in &w.cross {
-            let (sf, sg) = (sub(f, &patch_of), sub(g, &patch_of));
+            let (sf, sg) = (patch_of[f as usize] as usize, patch_of[g as usize] as usize);
             let relation = same ^ parity[f as usize] ^ parity[g as usize];
             if !forest.union(sf, sg, relation) {
                 bad[sf] = true;
@@ -92,8 +88,7 @@ fn patches_in(stats: &EdgeStats, pieces: usize) -> Patches {
     for s in 0..subs {
         let (root, p) = forest.find(s);
         if root == s {
-            let k = walks_piece(&first_sub, s);
-            seeds.push(walks[k].seeds[s - first_sub[k]]);
+            seeds.push(sub_seeds[s]);
             patch_of_sub[s] = (seeds.len() - 1) as u32; // < subs <= faces
         } else {
             patch_of_sub[s] = patch_of_sub[root]; // root < s: numbered already
@@ -106,23 +101,14 @@ fn patches_in(stats: &EdgeStats, pieces: usize) -> Patches {
             conflicted[patch_of_sub[s] as usize] = true;
         }
     }
-    // Every face: from its sub-patch to its patch, piece by piece in parallel.
-    patch_of
-        .par_chunks_mut(MIN_PIECE_FACES)
-        .zip(parity.par_chunks_mut(MIN_PIECE_FACES))
-        .enumerate()
-        .for_each(|(c, (subs_of, par))| {
-            let from = c * MIN_PIECE_FACES;
-            let mut k = bounds.partition_point(|&b| b <= from) - 1;
-            for (i, (s, p)) in subs_of.iter_mut().zip(par.iter_mut()).enumerate() {
-                while from + i >= bounds[k + 1] {
-                    k += 1;
-                }
-                let g = first_sub[k] + *s as usize;
-                *s = patch_of_sub[g];
-                *p ^= parity_of_sub[g];
-            }
-        });
+    // Every face: from its sub-patch to its patch.
+    patch_of.par_iter_mut().zip(parity.par_iter_mut()).with_min_len(MIN_PIECE_FACES).for_each(
+        |(s, p)| {
+            let g = *s as usize;
+            *s = patch_of_sub[g];
+            *p ^= parity_of_sub[g];
+        },
+    );
     let mut out = Patches { patch_of, parity, seeds, conflicts: 0, conflicted };
     if out.conflicted.iter().any(|&c| c) {
         walk_conflicted(stats, &mut out);
@@ -130,9 +116,16 @@ fn patches_in(stats: &EdgeStats, pieces: usize) -> Patches {
     out
 }
 
-/// The piece holding global sub-patch `s`.
-fn walks_piece(first_sub: &[usize], s: usize) -> usize {
-    first_sub.partition_point(|&b| b <= s) - 1
+/// `v` cut at `bounds` (ascending, from 0 to `v.len()`) into one slice per piece.
+fn cut<'a, T>(mut v: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    bounds
+        .windows(2)
+        .map(|w| {
+            let (piece, rest) = std::mem::take(&mut v).split_at_mut(w[1] - w[0]);
+            v = rest;
+            piece
+        })
+        .collect()
 }
 
 /// One piece's walk: faces `from..from + sub.len()`.
@@ -274,7 +267,7 @@ impl ParityForest {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::test_soup::random_soup;
+    use crate::mesh::test_soup::{mobius, random_soup};
     use crate::mesh::topology::edge_stats;
 
     /// One breadth-first walk over every face in index order (the previous orientation's):
@@ -291,18 +284,6 @@ mod tests {
         }
         let seeds = w.seeds.iter().map(|s| s.0).collect();
         Patches { patch_of: w.patch_of, parity: w.parity, seeds, conflicts, conflicted }
-    }
-
-    /// A Möbius strip of `n` quads: non-orientable, one edge disagrees on any walk.
-    fn mobius(n: u32) -> Vec<[u32; 3]> {
-        let mut tris = Vec::new();
-        for i in 0..n {
-            let (a, b) = (2 * i, 2 * i + 1);
-            let (c, d) = if i + 1 == n { (1, 0) } else { (2 * i + 2, 2 * i + 3) };
-            tris.push([a, b, c]);
-            tris.push([b, d, c]);
-        }
-        tris
     }
 
     /// Piecewise walks and the merge give one walk's patches and parities on closed
