@@ -11,6 +11,10 @@
 //! 5. the share of gap pairs (the two ends' outward normals point at each other, as across
 //!    a slot) is within 0.15 of DNaaS's.
 //!
+//! A second test holds the sampler out: our robust evaluation of DNaaS's own free grasps,
+//! grasp by grasp, against the scores DNaaS stored for them
+//! ([`dnaas_profile_scores_the_services_own_grasps_alike`]).
+//!
 //! Ten seeds, not three: DNaaS's side is one run, ours an estimate, and three seeds moved
 //! the bar clamp's median ratio from 0.60 to 0.75 between seed sets.
 //!
@@ -20,12 +24,15 @@
 #[path = "support/shared.rs"]
 mod shared;
 
+use planner::collision::first_free_angle;
+use planner::gripper::GripperModel;
 use planner::math::{Point3, Vec3};
 use planner::mesh::{LoadOptions, load};
 use planner::object::ObjectModel;
 use planner::params::{PlanParams, Profile};
 use planner::pipeline::local::{Chunking, plan, sample_pool};
 use planner::pipeline::{PreparedMesh, prepare};
+use planner::robust::{RobustContext, RobustInput, robust_chunk};
 
 /// The 11 objects and the gripper opening DNaaS planned each with.
 const OBJECTS: [(&str, f64); 11] = [
@@ -46,11 +53,21 @@ const SEEDS: [u64; 10] = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
 /// The checks (0 KS, 1 median, 2 free fraction, 3 zeros, 4 gap pairs) that do not hold yet,
 /// with what was measured: the test requires exactly these to fail, so a gap that closes
 /// must leave this list, and any other check that stops holding fails the test.
-/// - turbine_housing zeros: 11 % (needs <= 10 %; 11 % over 30 seeds too), most of them pairs
-///   whose ends face the same way across two fins, whose jaws close on other walls. DNaaS
-///   has 13 free grasps, none 0; at our rate, 13 grasps show no 0 one time in five
-///   (0.89^13 = 0.22), so its data cannot tell the two rates apart.
+/// - turbine_housing zeros: 11 % (needs <= 10 %; 11 % over 30 seeds too). Of the 23 in seeds 1-10,
+///   16 are pairs whose jaws close on a face steeper than the sampled ends (0 before any
+///   perturbation), 4 pinch walls 2.3-3.6 mm thick that the perturbed jaws miss, 3 lose their
+///   contacts under perturbation elsewhere. DNaaS has 13 free grasps, none 0; at our rate, 13
+///   grasps show no 0 one time in five (0.89^13 = 0.22), and our evaluation of those 13 expects 1.0
+///   zero among them, so its data cannot tell the two rates apart.
 const KNOWN_GAPS: [(&str, usize); 1] = [("turbine_housing", 3)];
+
+/// The objects on which [`dnaas_profile_scores_the_services_own_grasps_alike`] finds our
+/// evaluation of DNaaS's own grasps lower than DNaaS's scores (sum ratio below 0.8):
+/// turbine_housing, 0.68 over 20 seeds, lower on 10 of its 13 free grasps. On 7 of them
+/// 40-69 % of our perturbed samples leave a jaw without a contact before the centre (two
+/// close across a 3.6 mm wall); DNaaS's scores on the same grasps imply fewer such losses.
+/// Every other object is within [0.8, 1.25].
+const SCORE_GAPS: [&str; 1] = ["turbine_housing"];
 
 /// How the outward normals at the two ends of the grasp line through `center` along `axis`
 /// meet: the surface crossings at `-t` and `+t` (the pair's two ends, symmetric about the
@@ -253,6 +270,124 @@ fn dnaas_profile_grasps_match_the_real_service() {
         "checks (0 KS, 1 median, 2 free, 3 zeros, 4 gaps): {}",
         failed.join(", ")
     );
+}
+
+/// DNaaS's collision-free grasps of `name` with the score it stored for each.
+fn reference_scored(name: &str) -> Option<Vec<(Point3, Vec3, f64)>> {
+    let dir = shared::shared_meshes("fidelity")?;
+    let path = dir.join(format!("dnaas_reference/{name}/grasps"));
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let xyz = |v: &serde_json::Value| [0, 1, 2].map(|i| v[i].as_f64().unwrap());
+    let scored = list
+        .iter()
+        .map(|g| {
+            let ([cx, cy, cz], [ax, ay, az]) = (xyz(&g["center"]), xyz(&g["axis"]));
+            let score = g["metric_score"].as_f64().unwrap();
+            (Point3::new(cx, cy, cz), Vec3::new(ax, ay, az).normalize(), score)
+        })
+        .filter(|g| g.2 >= 0.0)
+        .collect();
+    Some(scored)
+}
+
+/// The `dnaas` profile's robust evaluation (perturbations, contacts, metric) applied to
+/// DNaaS's own collision-free grasps, grasp by grasp: their centre and axis, our first free
+/// approach angle, the mean over 20 seeds of our 10-sample estimate, against the one
+/// 10-sample estimate DNaaS stored. The checks above compare grasp sets; this one holds the
+/// sampler out and tests the evaluation alone. Pooled over the 11 objects (527 grasps) the
+/// two correlate at r = 0.94; per object, the sum of ours over the sum of theirs is within
+/// [0.8, 1.25] (0.91 to 1.05 measured) except on [`SCORE_GAPS`]; and the zeros we expect
+/// among DNaaS's grasps are as rare as DNaaS's own (14.7 expected, 11 stored, of 527).
+#[test]
+fn dnaas_profile_scores_the_services_own_grasps_alike() {
+    if shared::shared_meshes("dnaas profile evaluation of the service's grasps").is_none() {
+        return;
+    }
+    const EVAL_SEEDS: u64 = 20;
+    let (mut theirs_all, mut ours_all, mut zeros_theirs, mut zeros_ours) =
+        (Vec::new(), Vec::new(), 0usize, 0.0f64);
+    let mut failed = Vec::new();
+    println!("| object | grasps | sum ours / DNaaS | zeros expected / DNaaS |");
+    println!("|---|---|---|---|");
+    for (name, width) in OBJECTS {
+        let Some(bytes) = shared::read_shared_mesh(&format!("dnaas_{name}.obj")) else { return };
+        let Some(scored) = reference_scored(name) else { return };
+        let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
+        let mut params =
+            PlanParams { profile: Profile::Dnaas, com: Some([0.0; 3]), ..PlanParams::default() };
+        params.gripper.width = width;
+        let settings = params.settings();
+        let gripper = GripperModel::new(&params.gripper);
+        let (mut inputs, mut scores) = (Vec::new(), Vec::new());
+        for (id, &(center, axis, score)) in scored.iter().enumerate() {
+            // DNaaS's free grasps are free for our checker too (all but 6 of 533).
+            let Some(theta) =
+                first_free_angle(&prepared.object, &gripper, &center, &axis, &settings)
+            else {
+                continue;
+            };
+            inputs.push(RobustInput { id: id as u32, center, axis, approach_angle: theta });
+            scores.push(score);
+        }
+        let mut mean = vec![0.0; inputs.len()];
+        let mut zero_share = 0.0;
+        for seed in 1..=EVAL_SEEDS {
+            let p = PlanParams { seed, ..params.clone() };
+            let ctx = RobustContext {
+                object: &prepared.object,
+                gripper: &gripper,
+                com: Point3::origin(),
+                params: &p,
+                settings: &settings,
+            };
+            for (m, q) in mean.iter_mut().zip(robust_chunk(&ctx, &inputs)) {
+                *m += q.mean / EVAL_SEEDS as f64;
+                zero_share += f64::from(u8::from(q.mean == 0.0)) / EVAL_SEEDS as f64;
+            }
+        }
+        let ratio = mean.iter().sum::<f64>() / scores.iter().sum::<f64>();
+        let their_zeros = scores.iter().filter(|&&s| s == 0.0).count();
+        println!("| {name} | {} | {ratio:.2} | {zero_share:.1} / {their_zeros} |", inputs.len());
+        let held = (0.8..=1.25).contains(&ratio);
+        if held == SCORE_GAPS.contains(&name) {
+            let what = if held { "now holds: remove it from SCORE_GAPS" } else { "fails" };
+            failed.push(format!("{name}: sum ratio {ratio:.2} {what}"));
+        }
+        assert!(
+            inputs.len() + 2 >= scored.len(),
+            "{name}: {} of {} free",
+            inputs.len(),
+            scored.len()
+        );
+        theirs_all.extend(scores);
+        ours_all.extend(mean);
+        zeros_theirs += their_zeros;
+        zeros_ours += zero_share;
+    }
+    let r = pearson(&ours_all, &theirs_all);
+    println!(
+        "pooled: {} grasps, r = {r:.3}, zeros expected {zeros_ours:.1} / DNaaS {zeros_theirs}",
+        ours_all.len()
+    );
+    assert!(r >= 0.9, "correlation {r:.3} with DNaaS's scores of its own grasps");
+    let n = ours_all.len() as f64;
+    assert!(
+        zeros_ours <= 0.04 * n && (zeros_theirs as f64) <= 0.04 * n,
+        "zeros among DNaaS's grasps: expected {zeros_ours:.1}, stored {zeros_theirs}, of {n}"
+    );
+    assert!(failed.is_empty(), "{}", failed.join(", "));
+}
+
+/// Pearson's correlation of two equally long samples.
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
 }
 
 /// The `p` quantile of `v` (nearest rank, as `dnaas-fig5` reports it).
