@@ -296,8 +296,8 @@ fn reference_scored(name: &str) -> Option<Vec<(Point3, Vec3, f64)>> {
 /// DNaaS's own collision-free grasps, grasp by grasp: their centre and axis, our first free
 /// approach angle, the mean over 20 seeds of our 10-sample estimate, against the one
 /// 10-sample estimate DNaaS stored. The checks above compare grasp sets; this one holds the
-/// sampler out and tests the evaluation alone. Pooled over the 11 objects (527 grasps) the
-/// two correlate at r = 0.94; per object, the sum of ours over the sum of theirs is within
+/// sampler out and tests the evaluation alone. Pooled over the 11 objects (527 grasps: our
+/// checker finds 6 of DNaaS's 533 in collision) the two correlate at r = 0.94; per object, the sum of ours over the sum of theirs is within
 /// [0.8, 1.25] (0.91 to 1.05 measured) except on [`SCORE_GAPS`]; and the zeros we expect
 /// among DNaaS's grasps are as rare as DNaaS's own (14.7 expected, 11 stored, of 527).
 #[test]
