@@ -111,25 +111,33 @@ fn gap_share(object: &ObjectModel, lines: &[Line]) -> f64 {
     gaps.count() as f64 / lines.len().max(1) as f64
 }
 
-/// DNaaS's stored candidates: the collision-free qualities, the candidate count and every
-/// candidate's line (centre, unit axis).
-fn reference(name: &str) -> Option<(Vec<f64>, usize, Vec<Line>)> {
+/// DNaaS's stored candidates of `name`, in file order: each one's line (centre, unit axis)
+/// and its `metric_score` (-1 for a grasp in collision).
+fn stored_candidates(name: &str) -> Option<Vec<(Line, f64)>> {
     let dir = shared::shared_meshes("fidelity")?;
     let path = dir.join(format!("dnaas_reference/{name}/grasps"));
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let scores: Vec<f64> = list.iter().map(|g| g["metric_score"].as_f64().unwrap()).collect();
-    let free = scores.iter().copied().filter(|&s| s >= 0.0).collect();
     let xyz = |v: &serde_json::Value| [0, 1, 2].map(|i| v[i].as_f64().unwrap());
-    let lines = list
+    let candidates = list
         .iter()
         .map(|g| {
             let ([cx, cy, cz], [ax, ay, az]) = (xyz(&g["center"]), xyz(&g["axis"]));
-            (Point3::new(cx, cy, cz), Vec3::new(ax, ay, az).normalize())
+            let line = (Point3::new(cx, cy, cz), Vec3::new(ax, ay, az).normalize());
+            (line, g["metric_score"].as_f64().unwrap())
         })
         .collect();
-    Some((free, scores.len(), lines))
+    Some(candidates)
+}
+
+/// DNaaS's stored candidates: the collision-free qualities, the candidate count and every
+/// candidate's line (centre, unit axis).
+fn reference(name: &str) -> Option<(Vec<f64>, usize, Vec<Line>)> {
+    let candidates = stored_candidates(name)?;
+    let free = candidates.iter().map(|c| c.1).filter(|&s| s >= 0.0).collect();
+    let lines = candidates.iter().map(|c| c.0).collect();
+    Some((free, candidates.len(), lines))
 }
 
 /// Ours over the seeds: the grasps' qualities, the candidates sampled, the free ones, and
@@ -272,26 +280,6 @@ fn dnaas_profile_grasps_match_the_real_service() {
     );
 }
 
-/// DNaaS's collision-free grasps of `name` with the score it stored for each.
-fn reference_scored(name: &str) -> Option<Vec<(Point3, Vec3, f64)>> {
-    let dir = shared::shared_meshes("fidelity")?;
-    let path = dir.join(format!("dnaas_reference/{name}/grasps"));
-    let text = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    let list: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
-    let xyz = |v: &serde_json::Value| [0, 1, 2].map(|i| v[i].as_f64().unwrap());
-    let scored = list
-        .iter()
-        .map(|g| {
-            let ([cx, cy, cz], [ax, ay, az]) = (xyz(&g["center"]), xyz(&g["axis"]));
-            let score = g["metric_score"].as_f64().unwrap();
-            (Point3::new(cx, cy, cz), Vec3::new(ax, ay, az).normalize(), score)
-        })
-        .filter(|g| g.2 >= 0.0)
-        .collect();
-    Some(scored)
-}
-
 /// The `dnaas` profile's robust evaluation (perturbations, contacts, metric) applied to
 /// DNaaS's own collision-free grasps, grasp by grasp: their centre and axis, our first free
 /// approach angle, the mean over 20 seeds of our 10-sample estimate, against the one
@@ -313,7 +301,8 @@ fn dnaas_profile_scores_the_services_own_grasps_alike() {
     println!("|---|---|---|---|");
     for (name, width) in OBJECTS {
         let Some(bytes) = shared::read_shared_mesh(&format!("dnaas_{name}.obj")) else { return };
-        let Some(scored) = reference_scored(name) else { return };
+        let Some(candidates) = stored_candidates(name) else { return };
+        let scored: Vec<(Line, f64)> = candidates.into_iter().filter(|c| c.1 >= 0.0).collect();
         let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
         let mut params =
             PlanParams { profile: Profile::Dnaas, com: Some([0.0; 3]), ..PlanParams::default() };
@@ -321,7 +310,7 @@ fn dnaas_profile_scores_the_services_own_grasps_alike() {
         let settings = params.settings();
         let gripper = GripperModel::new(&params.gripper);
         let (mut inputs, mut scores) = (Vec::new(), Vec::new());
-        for (id, &(center, axis, score)) in scored.iter().enumerate() {
+        for (id, &((center, axis), score)) in scored.iter().enumerate() {
             // DNaaS's free grasps are free for our checker too (all but 6 of 533).
             let Some(theta) =
                 first_free_angle(&prepared.object, &gripper, &center, &axis, &settings)
@@ -344,7 +333,9 @@ fn dnaas_profile_scores_the_services_own_grasps_alike() {
             };
             for (m, q) in mean.iter_mut().zip(robust_chunk(&ctx, &inputs)) {
                 *m += q.mean / EVAL_SEEDS as f64;
-                zero_share += f64::from(u8::from(q.mean == 0.0)) / EVAL_SEEDS as f64;
+                if q.mean == 0.0 {
+                    zero_share += 1.0 / EVAL_SEEDS as f64;
+                }
             }
         }
         let ratio = mean.iter().sum::<f64>() / scores.iter().sum::<f64>();
