@@ -7,7 +7,8 @@
 
 /// mimalloc, not the system allocator: a one-shot process that loads a mesh gets its large
 /// buffers as transparent huge pages and reuses what it frees, where the system allocator
-/// faults in fresh 4 KiB pages for each of them (ARCHITECTURE.md, "Memory").
+/// faults in fresh 4 KiB pages for each of them. Its v2 line (the workspace's `v2` feature),
+/// faster here than the default v3 (ARCHITECTURE.md, "Memory").
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
