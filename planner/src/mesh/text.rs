@@ -1,7 +1,9 @@
 //! Text-file preconditions shared by the OBJ and ASCII STL parsers: valid UTF-8, no control
 //! bytes (binary garbage), an optional byte-order mark; and ASCII-whitespace tokenising that
 //! only ever slices at ASCII bytes (so no char-boundary panic is possible). Both run over
-//! bytes, eight at a time where they can: they are the loader's innermost loops.
+//! bytes, eight at a time where they can: they are the loader's innermost loops. The
+//! control-byte scan of a large file runs in pieces in parallel (the UTF-8 check stays one
+//! pass: it is what makes the `&str`).
 
 use super::error::MeshError;
 
@@ -20,10 +22,27 @@ pub(crate) fn as_text(file: &[u8]) -> Result<&str, MeshError> {
     Ok(text)
 }
 
-/// Position of the first control byte ([`is_control`]). Eight bytes at a time: an ASCII
-/// word gets an exact per-byte control mask ([`control_mask`]), so only a word that holds a
-/// control byte, or a non-ASCII byte, is looked at byte by byte.
+/// Bytes per piece of the parallel control-byte scan; smaller inputs are scanned in one.
+const CONTROL_PIECE: usize = 64 * 1024;
+
+/// Position of the first control byte ([`is_control`]): pieces of [`CONTROL_PIECE`] bytes
+/// scanned in parallel, the first piece (in file order) that holds one deciding, so the
+/// answer is the one-pass answer on any pool.
 fn first_control(bytes: &[u8]) -> Option<usize> {
+    use rayon::prelude::*;
+    if bytes.len() <= CONTROL_PIECE {
+        return first_control_in(bytes);
+    }
+    bytes
+        .par_chunks(CONTROL_PIECE)
+        .enumerate()
+        .find_map_first(|(k, piece)| first_control_in(piece).map(|i| k * CONTROL_PIECE + i))
+}
+
+/// [`first_control`] in one pass. Eight bytes at a time: an ASCII word gets an exact
+/// per-byte control mask ([`control_mask`]), so only a word that holds a control byte, or a
+/// non-ASCII byte, is looked at byte by byte.
+fn first_control_in(bytes: &[u8]) -> Option<usize> {
     let mut words = bytes.chunks_exact(8);
     for (k, w) in words.by_ref().enumerate() {
         let x = u64::from_ne_bytes([w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]]);
@@ -175,6 +194,37 @@ mod tests {
         for c in 0..=255u8 {
             let b = [b'a', b'b', b'c', c, b'd', b'e', b'f', b'g', b'h', c];
             assert_eq!(first_control(&b), b.iter().position(|&x| is_control(x)), "{c:#x}");
+        }
+    }
+
+    /// A text longer than a piece is scanned in pieces in parallel; the first control byte
+    /// of the whole text is found wherever it and later ones sit (at piece edges, in a late
+    /// piece after a clean early one), on a pool of one thread and of three.
+    #[test]
+    fn the_piecewise_control_scan_finds_the_first_byte() {
+        let line = b"v 0.015719999999999998 -0.5 2\n";
+        let base: Vec<u8> = line.iter().copied().cycle().take(5 * CONTROL_PIECE + 123).collect();
+        let n = base.len();
+        let cases: [&[usize]; 7] = [
+            &[],
+            &[0],
+            &[CONTROL_PIECE - 1, CONTROL_PIECE],
+            &[CONTROL_PIECE, 3 * CONTROL_PIECE + 5],
+            &[4 * CONTROL_PIECE + 7, 2 * CONTROL_PIECE + 1],
+            &[n - 1],
+            &[3 * CONTROL_PIECE - 1, n - 1, 17],
+        ];
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            for at in cases {
+                let mut b = base.clone();
+                for &i in at {
+                    b[i] = 0x01;
+                }
+                let want = at.iter().copied().min();
+                assert_eq!(pool.install(|| first_control(&b)), want, "{at:?}, {threads} threads");
+                assert_eq!(first_control_in(&b), want, "{at:?}, one pass");
+            }
         }
     }
 }
