@@ -186,9 +186,9 @@ pub enum LoadStep {
     Weld,
     /// Degenerate faces dropped.
     Degenerate,
-    /// Edge counts and manifold face pairs.
+    /// Edge counts and manifold face pairs (and, beside them, connected components counted).
     Topology,
-    /// Consistent, outward winding (and, beside it, connected components counted).
+    /// Consistent, outward winding.
     Orient,
     /// Vertices renumbered by first use.
     Renumber,
@@ -304,12 +304,12 @@ fn repair(
         return Err(MeshError::AllFacesDegenerate { faces: input_faces });
     }
     on_step(LoadStep::Degenerate);
-    let stats = edge_stats(&tris);
-    on_step(LoadStep::Topology);
     // Components by shared vertices do not change with winding or numbering: counted
-    // beside the orientation, which is mostly one serial walk.
-    let (o, components) =
-        rayon::join(|| orient(&welded, &tris, &stats), || vertex_components(welded.len(), &tris));
+    // beside the edge grouping, which is one serial pass.
+    let (stats, components) =
+        rayon::join(|| edge_stats(&tris), || vertex_components(welded.len(), &tris));
+    on_step(LoadStep::Topology);
+    let o = orient(&welded, &tris, &stats);
     on_step(LoadStep::Orient);
     for (t, &flip) in tris.iter_mut().zip(&o.flip) {
         if flip {
