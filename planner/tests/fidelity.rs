@@ -140,6 +140,22 @@ fn reference(name: &str) -> Option<(Vec<f64>, usize, Vec<Line>)> {
     Some((free, candidates.len(), lines))
 }
 
+/// A shared mesh file, loaded and prepared.
+fn shared_prepared(file: &str) -> Option<PreparedMesh> {
+    let bytes = shared::read_shared_mesh(file)?;
+    Some(PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap())
+}
+
+/// The `dnaas` profile with DNaaS's opening `width` for one of the shared objects. The shared
+/// files are DNaaS's processed meshes: their COM is the origin by construction (see
+/// dnaas_profile_centres_the_mesh_as_dnaas_did for the vase).
+fn dnaas_params(width: f64, seed: u64) -> PlanParams {
+    let mut params =
+        PlanParams { profile: Profile::Dnaas, seed, com: Some([0.0; 3]), ..PlanParams::default() };
+    params.gripper.width = width;
+    params
+}
+
 /// Ours over the seeds: the grasps' qualities, the candidates sampled, the free ones, and
 /// the share of gap pairs among the candidates and among `their_lines` (DNaaS's, classified
 /// on the same mesh).
@@ -148,19 +164,10 @@ fn ours(
     width: f64,
     their_lines: &[Line],
 ) -> Option<(Vec<f64>, usize, usize, [f64; 2])> {
-    let bytes = shared::read_shared_mesh(&format!("dnaas_{name}.obj"))?;
-    let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
+    let prepared = shared_prepared(&format!("dnaas_{name}.obj"))?;
     let (mut qualities, mut lines, mut free) = (Vec::new(), Vec::new(), 0);
     for seed in SEEDS {
-        // The shared files are DNaaS's processed meshes: their COM is the origin by
-        // construction (see dnaas_profile_centres_the_mesh_as_dnaas_did for the vase).
-        let mut params = PlanParams {
-            profile: Profile::Dnaas,
-            seed,
-            com: Some([0.0; 3]),
-            ..PlanParams::default()
-        };
-        params.gripper.width = width;
+        let params = dnaas_params(width, seed);
         let set = plan(&prepared, &params, Chunking::default(), |_| {}).unwrap();
         let pool = sample_pool(&prepared, &params);
         lines.extend(pool.iter().map(|g| (g.center, g.axis)));
@@ -300,13 +307,10 @@ fn dnaas_profile_scores_the_services_own_grasps_alike() {
     println!("| object | grasps | sum ours / DNaaS | zeros expected / DNaaS |");
     println!("|---|---|---|---|");
     for (name, width) in OBJECTS {
-        let Some(bytes) = shared::read_shared_mesh(&format!("dnaas_{name}.obj")) else { return };
+        let Some(prepared) = shared_prepared(&format!("dnaas_{name}.obj")) else { return };
         let Some(candidates) = stored_candidates(name) else { return };
         let scored: Vec<(Line, f64)> = candidates.into_iter().filter(|c| c.1 >= 0.0).collect();
-        let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
-        let mut params =
-            PlanParams { profile: Profile::Dnaas, com: Some([0.0; 3]), ..PlanParams::default() };
-        params.gripper.width = width;
+        let params = dnaas_params(width, 1);
         let settings = params.settings();
         let gripper = GripperModel::new(&params.gripper);
         let (mut inputs, mut scores) = (Vec::new(), Vec::new());
@@ -394,8 +398,7 @@ fn quantile(v: &[f64], p: f64) -> f64 {
 /// from 2 to 4 to 6 cm (seeds 1 to 5 pooled, as the figure pools them).
 #[test]
 fn fig5_quality_grows_with_the_opening() {
-    let Some(bytes) = shared::read_shared_mesh("dnaas_spray.obj") else { return };
-    let prepared = PreparedMesh::new(load(&bytes, &LoadOptions::default()).unwrap()).unwrap();
+    let Some(prepared) = shared_prepared("dnaas_spray.obj") else { return };
     let mut stats = Vec::new();
     for width in [0.02, 0.04, 0.06] {
         let mut q = Vec::new();
