@@ -80,6 +80,7 @@ pub struct Coordinator {
     ctx: Arc<Ctx>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
     workers: Vec<tokio::task::JoinHandle<()>>,
+    worker_ids: Vec<WorkerId>,
     stop_workers: watch::Sender<bool>,
     stop_http: watch::Sender<bool>,
     thread: std::thread::JoinHandle<()>,
@@ -145,18 +146,35 @@ impl Coordinator {
     }
 
     /// Stops the workers, the queryables and the engine thread.
-    pub async fn stop(self) {
+    pub async fn stop(mut self) {
         let _ = self.stop_http.send(true);
         let _ = self.stop_workers.send(true);
-        for w in self.workers {
+        for w in std::mem::take(&mut self.workers) {
             let _ = tokio::time::timeout(Duration::from_secs(10), w).await;
         }
+        self.await_departures().await;
         for t in self.tasks {
             t.abort();
         }
         self.ctx.engine.stop();
         let thread = self.thread;
         let _ = tokio::task::spawn_blocking(move || thread.join()).await;
+    }
+
+    /// Waits (up to two seconds) until the engine has seen every in-process worker leave.
+    /// A stopped worker's liveliness token is gone, but the engine hears of that through
+    /// the liveliness subscriber: stopping it first would lose the departure (the drained
+    /// worker's "worker left" line) and stop the engine with the event still in flight.
+    async fn await_departures(&self) {
+        let until = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < until {
+            let Ok(Ok(list)) = self.ctx.engine.workers().await else { return };
+            if !list.workers.iter().any(|w| w.alive && self.worker_ids.contains(&w.worker)) {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        tracing::debug!("the engine did not see every in-process worker leave in time");
     }
 
     /// Opens the store, recovers unfinished jobs, declares the queryables and starts the
@@ -208,6 +226,7 @@ impl Coordinator {
 
         let (stop_tx, stop_rx) = watch::channel(false);
         let mut workers = Vec::new();
+        let mut worker_ids = Vec::new();
         let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2);
         // By default the in-process workers share one pool of every core: a task's parallel
         // parts (an index, a round's draw) then use the threads the other workers leave idle.
@@ -228,6 +247,7 @@ impl Coordinator {
             let threads = cfg.worker_threads.max(1);
             let id = WorkerId::new(format!("embedded-{}-{i}", std::process::id()))
                 .map_err(|e| RunError::Internal(e.to_string()))?;
+            worker_ids.push(id.clone());
             let wcfg = worker::WorkerConfig {
                 id,
                 slots: cfg.worker_slots.max(1),
@@ -256,6 +276,7 @@ impl Coordinator {
             ctx,
             tasks,
             workers,
+            worker_ids,
             stop_workers: stop_tx,
             stop_http: watch::channel(false).0,
             thread,
