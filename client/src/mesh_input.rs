@@ -98,11 +98,19 @@ fn read_halves(file: &std::fs::File, size: u64) -> Option<Vec<u8>> {
     let mut out = vec![0u8; len];
     let (a, b) = out.split_at_mut(len / 2);
     let at = a.len() as u64;
-    let (ra, rb) = std::thread::scope(|s| {
-        let second = s.spawn(|| file.read_exact_at(b, at));
-        (file.read_exact_at(a, 0), second.join())
-    });
-    let whole = ra.is_ok() && matches!(rb, Ok(Ok(())));
+    let mut first = move || file.read_exact_at(a, 0);
+    let second = move || file.read_exact_at(b, at);
+    // Inside a pool (`hash` and `plan` read inside theirs) its threads read; elsewhere one
+    // scoped thread takes the second half.
+    let (ra, rb) = if rayon::current_thread_index().is_some() {
+        rayon::join(first, second)
+    } else {
+        std::thread::scope(|s| {
+            let other = s.spawn(second);
+            (first(), other.join().unwrap_or_else(|_| Err(std::io::ErrorKind::Other.into())))
+        })
+    };
+    let whole = ra.is_ok() && rb.is_ok();
     // Nothing past the end: the file did not grow since its size was read.
     let ended = whole && matches!(file.read_at(&mut [0u8; 1], size), Ok(0));
     ended.then_some(out)
@@ -161,5 +169,11 @@ mod tests {
         assert_eq!(read_halves(&file, bytes.len() as u64 - 1), None, "the file is longer");
         assert_eq!(read_halves(&file, bytes.len() as u64 + 1), None, "the file is shorter");
         assert_eq!(read_halves(&file, 1000), None, "small files are streamed");
+        // Inside a pool (as `hash` and `plan` read) its threads read the halves.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let inside = pool.install(|| read_halves(&file, bytes.len() as u64));
+        assert_eq!(inside.as_deref(), Some(&bytes[..]));
+        let shorter = pool.install(|| read_halves(&file, bytes.len() as u64 + 1));
+        assert_eq!(shorter, None, "the file is shorter (in a pool)");
     }
 }
