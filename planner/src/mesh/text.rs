@@ -1,9 +1,9 @@
 //! Text-file preconditions shared by the OBJ and ASCII STL parsers: valid UTF-8, no control
 //! bytes (binary garbage), an optional byte-order mark; and ASCII-whitespace tokenising that
 //! only ever slices at ASCII bytes (so no char-boundary panic is possible). Both run over
-//! bytes, eight at a time where they can: they are the loader's innermost loops. The
-//! control-byte scan of a large file runs in pieces in parallel (the UTF-8 check stays one
-//! pass: it is what makes the `&str`).
+//! bytes: they are the loader's innermost loops. The control-byte scan tests 64-byte blocks
+//! whole (vector compares) and, in a large file, runs in pieces in parallel (the UTF-8
+//! check stays one pass: it is what makes the `&str`).
 
 use super::error::MeshError;
 
@@ -39,43 +39,28 @@ fn first_control(bytes: &[u8]) -> Option<usize> {
         .find_map_first(|(k, piece)| first_control_in(piece).map(|i| k * CONTROL_PIECE + i))
 }
 
-/// [`first_control`] in one pass. Eight bytes at a time: an ASCII word gets an exact
-/// per-byte control mask ([`control_mask`]), so only a word that holds a control byte, or a
-/// non-ASCII byte, is looked at byte by byte.
+/// Bytes per block of [`first_control_in`].
+const CONTROL_BLOCK: usize = 64;
+
+/// [`first_control`] in one pass. A block of [`CONTROL_BLOCK`] bytes is tested whole, with
+/// no early exit inside it (the compiler turns that test into vector compares), and only
+/// a block that holds a control byte is searched byte by byte.
 fn first_control_in(bytes: &[u8]) -> Option<usize> {
-    let mut words = bytes.chunks_exact(8);
-    for (k, w) in words.by_ref().enumerate() {
-        let x = u64::from_ne_bytes([w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]]);
-        let suspect = x & HIGH != 0 || control_mask(x) != 0;
-        let found = suspect.then(|| w.iter().position(|&b| is_control(b)));
-        if let Some(i) = found.flatten() {
-            return Some(8 * k + i);
+    let mut blocks = bytes.chunks_exact(CONTROL_BLOCK);
+    for (k, block) in blocks.by_ref().enumerate() {
+        if block.iter().fold(false, |any, &b| any | is_control(b)) {
+            return block.iter().position(|&b| is_control(b)).map(|i| CONTROL_BLOCK * k + i);
         }
     }
-    let tail = bytes.len() - words.remainder().len();
-    words.remainder().iter().position(|&b| is_control(b)).map(|i| tail + i)
+    let tail = bytes.len() - blocks.remainder().len();
+    blocks.remainder().iter().position(|&b| is_control(b)).map(|i| tail + i)
 }
 
-const ONES: u64 = u64::from_ne_bytes([0x01; 8]);
-const HIGH: u64 = u64::from_ne_bytes([0x80; 8]);
-
-/// The high bit of each byte of `x` that is a control byte, for a word of ASCII bytes (all
-/// below 0x80). With each byte's high bit set first, subtracting `n` from every byte
-/// cannot borrow across bytes, so a byte's high bit stays set exactly when it was `>= n`.
+/// Control bytes that never appear in a text mesh file: below tab, from 0x0e (after CR)
+/// to 0x1f, and DEL. Written without branches, so that a block's test vectorises.
 #[inline]
-fn control_mask(x: u64) -> u64 {
-    let h = x | HIGH;
-    let at_least = |n: u64| h.wrapping_sub(ONES * n) & HIGH;
-    // Below tab, or from 0x0e (after CR) up to 0x1f.
-    let low = (!at_least(0x09) | (at_least(0x0e) & !at_least(0x20))) & HIGH;
-    // Equal to DEL: the byte XOR 0x7f is zero.
-    let del = !((x ^ (ONES * 0x7f)) | HIGH).wrapping_sub(ONES) & HIGH;
-    low | del
-}
-
-/// Control bytes that never appear in a text mesh file.
 fn is_control(b: u8) -> bool {
-    (b < 0x20 && !matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r')) || b == 0x7f
+    (b < 0x09) | (b.wrapping_sub(0x0e) < 0x20 - 0x0e) | (b == 0x7f)
 }
 
 /// 1-based line number of byte `offset`.
@@ -163,32 +148,34 @@ mod tests {
         }
     }
 
-    /// The mask marks exactly the control bytes of an ASCII word, in every byte position.
+    /// The control bytes are exactly those below 0x20 other than tab, LF, VT, FF and CR,
+    /// and DEL.
     #[test]
-    fn the_control_mask_is_exact_per_byte() {
-        for c in 0..0x80u8 {
-            for at in 0..8 {
-                let mut b = *b"v 1 2 3\n";
-                b[at] = c;
-                let want = b
-                    .iter()
-                    .enumerate()
-                    .fold(0u64, |m, (i, &x)| m | if is_control(x) { 0x80 << (8 * i) } else { 0 });
-                assert_eq!(control_mask(u64::from_le_bytes(b)), want, "{c:#x} at {at}");
-            }
+    fn the_control_bytes_are_the_listed_ones() {
+        for b in 0..=255u8 {
+            let want = (b < 0x20 && !matches!(b, b'\t' | b'\n' | 0x0b | 0x0c | b'\r')) || b == 0x7f;
+            assert_eq!(is_control(b), want, "{b:#x}");
         }
     }
 
-    /// The word-wise scan finds exactly the byte the plain scan finds, wherever it sits.
+    /// The block-wise scan finds exactly the byte the plain scan finds, wherever it sits.
     #[test]
-    fn the_word_wise_control_scan_agrees_with_the_plain_one() {
-        let base: Vec<u8> = b"v 0.5 -1e3 2\r\n\tf 1 2 3\x0b\x0c \xc3\xa9\n".repeat(3);
+    fn the_block_wise_control_scan_agrees_with_the_plain_one() {
+        // Two whole blocks and a remainder.
+        let base: Vec<u8> = b"v 0.5 -1e3 2\r\n\tf 1 2 3\x0b\x0c \xc3\xa9\n".repeat(6);
         for bad in [0u8, 1, 8, 0x0e, 0x1f, 0x7f] {
             for at in 0..base.len() {
                 let mut b = base.clone();
                 b[at] = bad;
                 let plain = b.iter().position(|&c| is_control(c));
                 assert_eq!(first_control(&b), plain, "byte {bad:#x} at {at}");
+                // A later one in the same block or the next does not hide it.
+                for later in [at + 1, at + 7, at + CONTROL_BLOCK] {
+                    if let Some(x) = b.get_mut(later) {
+                        *x = 0x01;
+                    }
+                }
+                assert_eq!(first_control(&b), Some(at), "byte {bad:#x} at {at}, more after");
             }
         }
         for c in 0..=255u8 {
