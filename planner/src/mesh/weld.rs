@@ -16,29 +16,78 @@ pub(crate) const RELATIVE_AREA_EPS: f64 = 1e-12;
 /// Merges vertices whose coordinates are bit-identical, keeping the first occurrence's
 /// position in the vertex order. Returns the unique positions and the remapped triangles.
 ///
-/// By sorting, not hashing: the records are sorted by (bit pattern, record index) in
-/// parallel, each run of equal patterns points at its first record, and one pass in record
-/// order numbers the first records. No input can make it slower than the sort.
-pub(crate) fn weld(
+/// By bucketing, not by a hash table: the records are counting-sorted into a bucket per
+/// one or two records by the high bits of a 64-bit mix of their bit pattern, each bucket
+/// holding more than one record is sorted by (bit pattern, record), and each run of equal
+/// patterns points at its first record; one pass in record order then numbers the first
+/// records. Equal patterns share a bucket; a file made so that many patterns share
+/// one costs a sort of that bucket, so no input can make it slower than a sort.
+pub(crate) fn weld(positions: &[Point3], triangles: Vec<[u32; 3]>) -> (Vec<Point3>, Vec<[u32; 3]>) {
+    weld_by(positions, triangles, mix)
+}
+
+/// The bit pattern of a position.
+#[inline]
+fn bits(p: &Point3) -> [u64; 3] {
+    [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
+}
+
+/// A 64-bit mix of a bit pattern (multiply, rotate and fold: every input bit reaches the
+/// high bits, which pick the bucket).
+#[inline]
+fn mix(b: [u64; 3]) -> u64 {
+    let h = b[0].wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(31) ^ b[1];
+    let h = h.wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(29) ^ b[2];
+    let h = h.wrapping_mul(0x1656_67B1_9E37_79F9);
+    h ^ (h >> 29)
+}
+
+/// [`weld`] with the mix as a parameter (a test puts every record in one bucket).
+fn weld_by(
     positions: &[Point3],
     mut triangles: Vec<[u32; 3]>,
+    mix: fn([u64; 3]) -> u64,
 ) -> (Vec<Point3>, Vec<[u32; 3]>) {
-    let mut keyed: Vec<([u64; 3], u32)> = positions
-        .par_iter()
-        .enumerate()
-        // i < u32::MAX: the builder's vertex limit.
-        .map(|(i, p)| ([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()], i as u32))
-        .collect();
-    // Keys are distinct (the index breaks ties): the order is the same on any pool.
-    keyed.par_sort_unstable();
-    let mut first = vec![0u32; positions.len()];
-    for run in keyed.chunk_by(|a, b| a.0 == b.0) {
-        for &(_, i) in run {
-            first[i as usize] = run[0].1;
+    let n = positions.len();
+    // One bucket per one or two records (at least 2, at most 2^24), by the mix's high bits.
+    let bucket_bits = n.next_power_of_two().trailing_zeros().saturating_sub(1).clamp(1, 24);
+    let bucket = |m: u64| (m >> (64 - bucket_bits)) as usize;
+    let mixes: Vec<u64> = positions.par_iter().map(|p| mix(bits(p))).collect();
+    let mut start = vec![0u32; (1 << bucket_bits) + 1];
+    for &m in &mixes {
+        start[bucket(m) + 1] += 1;
+    }
+    for b in 0..1 << bucket_bits {
+        start[b + 1] += start[b];
+    }
+    let mut fill = start.clone();
+    // Records by bucket, each bucket in record order (i < u32::MAX: the builder's limit).
+    let mut order = vec![0u32; n];
+    for (i, &m) in mixes.iter().enumerate() {
+        let at = &mut fill[bucket(m)];
+        order[*at as usize] = i as u32;
+        *at += 1;
+    }
+    drop(mixes);
+    // A record alone in its bucket is the first of its pattern.
+    let mut first: Vec<u32> = (0..n as u32).collect();
+    let same = |i: &u32, j: &u32| bits(&positions[*i as usize]) == bits(&positions[*j as usize]);
+    for w in start.windows(2) {
+        let (lo, hi) = (w[0] as usize, w[1] as usize);
+        if hi - lo < 2 {
+            continue;
+        }
+        // By pattern, then record: each run of equal patterns is led by its first record.
+        let records = &mut order[lo..hi];
+        records.sort_unstable_by_key(|&i| (bits(&positions[i as usize]), i));
+        for run in records.chunk_by(same) {
+            for &i in &run[1..] {
+                first[i as usize] = run[0];
+            }
         }
     }
-    let mut remap = vec![0u32; positions.len()];
-    let mut unique = Vec::with_capacity(positions.len());
+    let mut remap = vec![0u32; n];
+    let mut unique = Vec::with_capacity(n);
     for (i, &f) in first.iter().enumerate() {
         remap[i] = if f as usize == i {
             unique.push(positions[i]);
@@ -144,7 +193,12 @@ mod tests {
             })
             .collect();
         let want: Vec<[u32; 3]> = tris.iter().map(|t| t.map(|i| remap[i as usize])).collect();
-        assert_eq!(weld(&pos, tris.clone()), (unique, want));
+        let want = (unique, want);
+        assert_eq!(weld(&pos, tris.clone()), want);
+        // Whatever the mix: every record in one bucket, or the 500 patterns in a few
+        // buckets (sorted by pattern within them).
+        assert_eq!(weld_by(&pos, tris.clone(), |_| 7), want, "one bucket");
+        assert_eq!(weld_by(&pos, tris.clone(), |b| mix(b) | (u64::MAX >> 3)), want, "eight");
     }
 
     #[test]
