@@ -1,8 +1,10 @@
 //! Decimal numbers of the text readers. Plain decimals take a fast path (Clinger's): a
 //! significand of at most 19 digits that is at most 2^53, and a power of ten up to 10^22,
 //! are both exact in `f64`, so one multiplication or division gives the correctly rounded
-//! value. Anything else (more digits, larger exponents, `inf`, `nan`, malformed text) goes
-//! to Rust's own parser, so every result and every refusal is exactly `str::parse::<f64>`'s.
+//! value. A larger significand (the 17-digit coordinates many exporters print) over a power
+//! of ten up to 10^19 is divided exactly in integers and rounded once. Anything else (more
+//! digits, larger exponents, `inf`, `nan`, malformed text) goes to Rust's own parser, so
+//! every result and every refusal is exactly `str::parse::<f64>`'s.
 
 /// Exact powers of ten in `f64`.
 const POW10: [f64; 23] = [
@@ -30,9 +32,9 @@ fn fast(b: &[u8]) -> Option<f64> {
 pub(crate) enum Scan {
     /// A plain decimal of this many bytes, and its value.
     Exact(f64, usize),
-    /// A plain decimal of this many bytes that the fast path cannot do exactly (more than
-    /// 2^53, more than 19 significant digits, or a power of ten beyond 10^22): Rust's
-    /// parser decides it.
+    /// A plain decimal of this many bytes that the fast paths cannot do exactly (more than
+    /// 19 significant digits, a power of ten beyond 10^22, or a significand past 2^53 with
+    /// no fraction or one of more than 19 digits): Rust's parser decides it.
     Long(usize),
     /// No plain decimal: no digit, or an exponent without one.
     Not,
@@ -90,8 +92,19 @@ pub(crate) fn scan(b: &[u8]) -> Scan {
         }
         exp += if negative_exp { -e } else { e };
     }
-    if exact.is_none() || m > 1 << 53 {
+    if exact.is_none() {
         return Scan::Long(i);
+    }
+    if m > 1 << 53 {
+        // Too many bits for one exact operation; a fraction of at most 19 digits is still
+        // exact in integers.
+        return match u32::try_from(-exp) {
+            Ok(k @ 1..=19) => {
+                let r = divide_by_power_of_ten(m, k);
+                Scan::Exact(if negative { -r } else { r }, i)
+            }
+            _ => Scan::Long(i),
+        };
     }
     let v = m as f64; // exact: m <= 2^53
     let power = POW10.get(exp.unsigned_abs() as usize);
@@ -102,6 +115,34 @@ pub(crate) fn scan(b: &[u8]) -> Scan {
         (_, None) => return Scan::Long(i),
     };
     Scan::Exact(if negative { -r } else { r }, i)
+}
+
+/// `m / 10^k` correctly rounded (to nearest, ties to even), for `2^53 < m` and `1 <= k <=
+/// 19`: `m` is shifted up to fill 64 bits and divided, as 128 bits over 64, by `10^k`
+/// (exact in a `u64`); the quotient has at least 63 bits, and it is rounded to 53 with the
+/// remainder deciding the ties. The result is a normal number (at least `2^53 / 10^19`).
+fn divide_by_power_of_ten(m: u64, k: u32) -> f64 {
+    let shift = m.leading_zeros();
+    let dividend = u128::from(m << shift) << 64;
+    let divisor = u128::from(10u64.pow(k));
+    let q = dividend / divisor;
+    let inexact = q * divisor != dividend;
+    let top = 127 - q.leading_zeros(); // >= 63: q > 2^127 / 10^19
+    let dropped = top - 52;
+    let mut mantissa = (q >> dropped) as u64; // 53 bits
+    let rest = q & ((1u128 << dropped) - 1);
+    let half = 1u128 << (dropped - 1);
+    if rest > half || (rest == half && (inexact || mantissa & 1 == 1)) {
+        mantissa += 1;
+    }
+    // value = mantissa * 2^exp2
+    let mut exp2 = dropped as i64 - 64 - i64::from(shift);
+    if mantissa == 1 << 53 {
+        mantissa >>= 1;
+        exp2 += 1;
+    }
+    let biased = (exp2 + 52 + 1023) as u64; // normal: see above
+    f64::from_bits(biased << 52 | (mantissa & ((1 << 52) - 1)))
 }
 
 /// The digits from `b[i]` on, accumulated onto `m` (wrapping: the caller bounds the
@@ -179,6 +220,20 @@ mod tests {
             "0.30000000000000004",
             "1234567890123456789",
             "12345678901234567890",
+            "0.015719999999999998",
+            "-0.015719999999999998",
+            "9007199254740993.0",
+            "9007199254740995.0",
+            "4503599627370497.5",
+            "18014398509481985.0",
+            "18446744073709551615e-19",
+            "18446744073709551615e-20",
+            "1844674407370955161.5",
+            "9007199254740993e-19",
+            "9007199254740993e-20",
+            "0.9999999999999999999",
+            "0.00000000000000000001",
+            "99999999999999999.99",
             "0.000000000000000000001",
             "0.0000000000000000000000000001",
             "00000000000000000000000000001.5",
@@ -213,6 +268,21 @@ mod tests {
             for t in [format!("{v}"), format!("{v:e}"), format!("{v:.3}"), format!("{v:.12e}")] {
                 same(&t);
             }
+        }
+
+        /// The integer path: significands beyond 2^53 over powers of ten up to 10^19,
+        /// written as fractions and with exponents.
+        #[test]
+        fn agrees_with_std_past_two_to_the_53(m in (1u64 << 53)..=u64::MAX, k in 1u32..=20) {
+            let digits = m.to_string();
+            let t = if (k as usize) < digits.len() {
+                format!("{}.{}", &digits[..digits.len() - k as usize], &digits[digits.len() - k as usize..])
+            } else {
+                format!("0.{}{digits}", "0".repeat(k as usize - digits.len()))
+            };
+            same(&t);
+            same(&format!("-{t}"));
+            same(&format!("{m}e-{k}"));
         }
 
         #[test]
