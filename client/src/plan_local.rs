@@ -65,9 +65,18 @@ fn command_pool(threads: Option<usize>) -> rayon::ThreadPoolBuilder {
         .thread_name(|i| format!("dnaas-plan-{i}"))
 }
 
+/// Files under this size are hashed on this thread alone: a second thread costs more to
+/// start (and to give its first 2 MiB page) than it saves on them. Measured on the shared
+/// meshes, whole `dnaas hash` processes: one thread 2.6-3.7 ms against 3.6-5.4 ms with two
+/// from 30 to 424 KB, about even from 0.8 to 1.9 MB, and 2 ms slower at 3 MB.
+const ONE_THREAD_HASH_BYTES: u64 = 1 << 20;
+
 pub(crate) fn run_hash(args: &HashArgs) -> CmdResult {
-    // The load's pool has this thread in it (see `command_pool`).
-    let _ = command_pool(None).build_global();
+    // The load's pool has this thread in it (see `command_pool`); a small regular file gets
+    // no other thread (stdin and examples get the default).
+    let small =
+        std::fs::metadata(&args.mesh).is_ok_and(|m| m.is_file() && m.len() < ONE_THREAD_HASH_BYTES);
+    let _ = command_pool(small.then_some(1)).build_global();
     let bytes = read_mesh(&args.mesh, max_bytes())?;
     let opts = LoadOptions {
         declared: declared_format(&args.mesh),
