@@ -45,3 +45,13 @@ pub fn dexnet_perpendicular(v: &Vec3) -> Vec3 {
     let n = t.norm();
     if n < 1e-12 { Vec3::x() } else { t / n }
 }
+
+/// Three words mixed into one: each multiplied by its own odd constant (which carries
+/// every bit of it into the high bits), then XORed. A key for hash tables and buckets
+/// (the even sampler's grid cells, the weld's buckets), not for resisting chosen inputs.
+#[inline]
+pub(crate) fn mix3([a, b, c]: [u64; 3]) -> u64 {
+    a.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ b.wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+        ^ c.wrapping_mul(0x1656_67b1_9e37_79f9)
+}

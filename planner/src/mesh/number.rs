@@ -6,6 +6,17 @@
 //! digits, larger exponents, `inf`, `nan`, malformed text) goes to Rust's own parser, so
 //! every result and every refusal is exactly `str::parse::<f64>`'s.
 
+/// Powers of ten in a `u64`, 10^0 to 10^19 (all of them).
+const POW10_U64: [u64; 20] = {
+    let mut p = [1u64; 20];
+    let mut k = 1;
+    while k < 20 {
+        p[k] = p[k - 1] * 10;
+        k += 1;
+    }
+    p
+};
+
 /// Exact powers of ten in `f64`.
 const POW10: [f64; 23] = [
     1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
@@ -124,7 +135,7 @@ pub(crate) fn scan(b: &[u8]) -> Scan {
 fn divide_by_power_of_ten(m: u64, k: u32) -> f64 {
     let shift = m.leading_zeros();
     let dividend = u128::from(m << shift) << 64;
-    let divisor = u128::from(10u64.pow(k));
+    let divisor = u128::from(POW10_U64[k as usize]); // k <= 19
     let q = dividend / divisor;
     let inexact = q * divisor != dividend;
     let top = 127 - q.leading_zeros(); // >= 63: q > 2^127 / 10^19

@@ -17,29 +17,20 @@ pub(crate) const RELATIVE_AREA_EPS: f64 = 1e-12;
 /// position in the vertex order. Returns the unique positions and the remapped triangles.
 ///
 /// By bucketing, not by a hash table: the records are counting-sorted into a bucket per
-/// one or two records by the high bits of a 64-bit mix of their bit pattern, each bucket
-/// holding more than one record is sorted by (bit pattern, record), and each run of equal
-/// patterns points at its first record; one pass in record order then numbers the first
-/// records. Equal patterns share a bucket; a file made so that many patterns share
-/// one costs a sort of that bucket, so no input can make it slower than a sort.
+/// one or two records by the high bits of a 64-bit mix of their bit pattern
+/// ([`mix3`](crate::math::mix3)), each bucket holding more than one record is sorted by
+/// (bit pattern, record), and each run of equal patterns points at its first record; one
+/// pass in record order then numbers the first records. Equal patterns share a bucket; a
+/// file made so that many patterns share one costs a sort of that bucket, so no input can
+/// make it slower than a sort.
 pub(crate) fn weld(positions: &[Point3], triangles: Vec<[u32; 3]>) -> (Vec<Point3>, Vec<[u32; 3]>) {
-    weld_by(positions, triangles, mix)
+    weld_by(positions, triangles, crate::math::mix3)
 }
 
 /// The bit pattern of a position.
 #[inline]
 fn bits(p: &Point3) -> [u64; 3] {
     [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]
-}
-
-/// A 64-bit mix of a bit pattern (multiply, rotate and fold: every input bit reaches the
-/// high bits, which pick the bucket).
-#[inline]
-fn mix(b: [u64; 3]) -> u64 {
-    let h = b[0].wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(31) ^ b[1];
-    let h = h.wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(29) ^ b[2];
-    let h = h.wrapping_mul(0x1656_67B1_9E37_79F9);
-    h ^ (h >> 29)
 }
 
 /// [`weld`] with the mix as a parameter (a test puts every record in one bucket).
@@ -198,7 +189,11 @@ mod tests {
         // Whatever the mix: every record in one bucket, or the 500 patterns in a few
         // buckets (sorted by pattern within them).
         assert_eq!(weld_by(&pos, tris.clone(), |_| 7), want, "one bucket");
-        assert_eq!(weld_by(&pos, tris.clone(), |b| mix(b) | (u64::MAX >> 3)), want, "eight");
+        assert_eq!(
+            weld_by(&pos, tris.clone(), |b| crate::math::mix3(b) | (u64::MAX >> 3)),
+            want,
+            "eight"
+        );
     }
 
     #[test]

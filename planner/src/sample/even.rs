@@ -106,9 +106,7 @@ const LOOKUP_CELL: f64 = 2.0;
 /// The grid's key of a cell: its three indices mixed into one word. Two cells may share a
 /// key; a lookup then also sees the other cell's samples, which the distance test discards.
 fn cell_key([x, y, z]: [i64; 3]) -> u64 {
-    (x as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
-        ^ (y as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
-        ^ (z as u64).wrapping_mul(0x1656_67b1_9e37_79f9)
+    crate::math::mix3([x as u64, y as u64, z as u64])
 }
 
 /// The samples by cell: an open-addressing table from cell key to the cell's latest
